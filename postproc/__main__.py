@@ -1,0 +1,99 @@
+"""Command line: ``python3 -m postproc {analyze,aggregate} ...``.
+
+Exit status: 0 on success, 2 on bad input or usage (message on stderr as
+``postproc: error: <message>``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from .errors import PostprocError
+
+DESCRIPTION = """\
+Post-processing of rollpack 2-D DEM runs.
+
+  analyze RUN_DIR...   write RUN_DIR/analysis.json and RUN_DIR/figures/*.png
+                       (also for RUN_DIR/deposited/ when present)
+  aggregate SWEEP_DIR  analyse every run below SWEEP_DIR and write
+                       SWEEP_DIR/summary.csv, summary_grouped.csv,
+                       comparison.md and figures/*.png|pdf
+"""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="postproc", description=DESCRIPTION,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", metavar="{analyze,aggregate}")
+    sub.required = True
+
+    a = sub.add_parser("analyze", help="analyse run folder(s)",
+                       description="Analyse run folder(s): analysis.json + figures.")
+    a.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    a.add_argument("--no-figures", action="store_true", help="write analysis.json only")
+    a.add_argument("--no-deposited", action="store_true",
+                   help="skip the deposited/ subfolder")
+
+    g = sub.add_parser("aggregate", help="aggregate a sweep folder",
+                       description="Analyse every run below SWEEP_DIR (reusing up-to-date "
+                                   "analysis.json) and write summary.csv, comparison.md "
+                                   "and figures/.")
+    g.add_argument("sweep_dir", metavar="SWEEP_DIR")
+    g.add_argument("--force", action="store_true",
+                   help="re-analyse runs even if analysis.json is up to date")
+    g.add_argument("--no-run-figures", action="store_true",
+                   help="do not write per-run figures when (re-)analysing runs")
+    g.add_argument("--strict", action="store_true",
+                   help="fail on the first bad run instead of skipping it")
+    g.add_argument("--mu-ref", type=float, default=0.36,
+                   help="μ for the fn_angular and pfn figures (closest present; default 0.36)")
+    g.add_argument("--fabric-pairs", default="0.08:0.02,0.36:0.05,0.70:0.15",
+                   help="(μ:b) pairs for fabric_polar, comma separated "
+                        "(nearest present are used; default %(default)s)")
+    return p
+
+
+def _pairs(text: str):
+    try:
+        pairs = [tuple(float(v) for v in item.split(":")) for item in text.split(",") if item]
+    except ValueError:
+        pairs = None
+    if not pairs or any(len(p) != 2 for p in pairs):
+        raise PostprocError(f"--fabric-pairs: expected MU:B[,MU:B...], got {text!r}")
+    return pairs
+
+
+def _fmt(x):
+    return "nan" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.4g}"
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "analyze":
+            from .analyze import analyze_run
+
+            for run in args.run_dirs:
+                a = analyze_run(run, figures=not args.no_figures,
+                                deposited=not args.no_deposited)
+                print(f"{run}: nu={_fmt(a['volume_fraction'])} Z={_fmt(a['coordination_number'])} "
+                      f"K={_fmt(a['K'])} A={_fmt(a['A'])} a_c={_fmt(a['fabric_anisotropy'])}"
+                      + (" (+deposited)" if "deposited" in a else ""))
+        else:
+            from .aggregate import aggregate
+
+            res = aggregate(args.sweep_dir, force=args.force,
+                            run_figures=not args.no_run_figures, strict=args.strict,
+                            fabric_pairs=_pairs(args.fabric_pairs), mu_ref=args.mu_ref)
+            print(f"{args.sweep_dir}: {res['n_runs']} run(s) aggregated"
+                  + (f", {res['n_skipped']} skipped" if res["n_skipped"] else ""))
+    except PostprocError as exc:
+        print(f"postproc: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

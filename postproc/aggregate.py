@@ -1,0 +1,396 @@
+"""Aggregate a sweep: ``summary.csv``, sweep figures and ``comparison.md``.
+
+A *run folder* is any folder below the sweep folder holding both
+``summary.json`` and ``contacts.csv``; ``deposited/`` (the state after
+deposition) and ``figures/`` folders are never runs themselves.  Each run
+is analysed (or its ``analysis.json`` reused when newer than its inputs).
+
+Where a (mu, b) point has several seeds the figures show the mean with an
+error bar of one sample standard deviation (ddof = 1) over the seeds;
+single-seed points have no bar.  Trend checks and the plateau values use
+these per-(mu, b) means; the K-A and nu-Z fits use every run.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import analyze, io, measures
+from .errors import PostprocError
+
+SUMMARY_CSV = "summary.csv"
+GROUPED_CSV = "summary_grouped.csv"
+COMPARISON_MD = "comparison.md"
+SWEEP_FIGURES = ("nu_vs_b", "Z_vs_b", "nu_vs_Z", "fabric_polar", "K_vs_b",
+                 "fn_angular", "K_vs_A", "pfn")
+FORMATS = ("png", "pdf")
+
+#: Values reported by the paper the study reproduces.
+PAPER = {"nu": 0.83, "Z": 3.9, "K": 0.8, "alpha": 1.391, "beta": 0.997, "r2": 0.989}
+PLATEAU_MU = 0.08
+REFERENCE_MU = 0.36
+DEFAULT_FABRIC_PAIRS = ((0.08, 0.02), (0.36, 0.05), (0.70, 0.15))
+#: R^2 of one quadratic nu(Z) over all runs above which the data "collapse".
+COLLAPSE_R2 = 0.9
+
+SUMMARY_COLUMNS = (
+    "run", "b", "mu", "seed", "n", "n_particles", "n_contacts",
+    "volume_fraction", "coordination_number", "coordination_number_all",
+    "rattler_fraction", "sigma_v", "sigma_h", "K", "A", "A_stderr", "A_r2",
+    "fabric_anisotropy", "fabric_direction_deg", "weak_contact_fraction",
+    "mean_fn", "converged",
+)
+#: Quantities averaged per (mu, b) in summary_grouped.csv and the figures.
+GROUPED = ("volume_fraction", "coordination_number", "coordination_number_all",
+           "rattler_fraction", "K", "A", "fabric_anisotropy", "weak_contact_fraction")
+_DEPOSITED = ("volume_fraction", "coordination_number", "coordination_number_all",
+              "fabric_anisotropy")
+
+
+def _warn(msg: str) -> None:
+    print(f"postproc: warning: {msg}", file=sys.stderr)
+
+
+def find_runs(sweep_dir) -> list[Path]:
+    """Run folders below ``sweep_dir`` (itself included), sorted by path."""
+    sweep = Path(sweep_dir)
+    if not sweep.is_dir():
+        raise PostprocError(f"{sweep}: sweep folder not found")
+    runs = []
+    for root, dirs, files in os.walk(sweep):
+        dirs[:] = sorted(d for d in dirs
+                         if d not in (analyze.DEPOSITED_DIR, analyze.FIGURES_DIR))
+        if io.SUMMARY in files and io.CONTACTS in files:
+            runs.append(Path(root))
+    return sorted(runs, key=lambda p: str(p.relative_to(sweep)))
+
+
+def collect(sweep_dir, force=False, run_figures=True, strict=False):
+    """Analyse every run; returns (runs DataFrame, {run: analysis})."""
+    sweep = Path(sweep_dir)
+    paths = find_runs(sweep)
+    if not paths:
+        raise PostprocError(f"{sweep}: no run folder (summary.json + contacts.csv) found")
+    rows, analyses = [], {}
+    for path in paths:
+        name = path.relative_to(sweep).as_posix()
+        try:
+            a = analyze.load_or_analyze(path, force=force, figures=run_figures)
+        except PostprocError as exc:
+            if strict:
+                raise
+            _warn(f"skipping run {name}: {exc}")
+            rows.append({"run": name, "error": str(exc)})
+            continue
+        row = {c: a.get(c) for c in SUMMARY_COLUMNS if c != "run"}
+        row["run"] = name
+        for k, v in (a.get("simulation") or {}).items():
+            row[f"sim_{k}"] = v
+        dep = path / analyze.DEPOSITED_DIR
+        if (dep / io.SUMMARY).is_file():
+            try:
+                d = analyze.load_or_analyze(dep, force=force, figures=run_figures)
+                row.update({f"deposited_{k}": d.get(k) for k in _DEPOSITED})
+            except PostprocError as exc:
+                _warn(f"run {name}: ignoring deposited state: {exc}")
+        row["error"] = ""
+        rows.append(row)
+        analyses[name] = a
+    runs = pd.DataFrame(rows)
+    for col in SUMMARY_COLUMNS:
+        if col not in runs.columns:
+            runs[col] = np.nan
+    numeric = [c for c in runs.columns if c not in ("run", "converged", "error")]
+    runs[numeric] = runs[numeric].apply(pd.to_numeric, errors="coerce")
+    # Parameters written as e.g. 0.36 and 0.36000000001 are the same point.
+    for col in ("mu", "b"):
+        runs[col] = runs[col].round(10)
+    ordered = list(SUMMARY_COLUMNS) + sorted(set(runs.columns) - set(SUMMARY_COLUMNS) - {"error"})
+    return runs[ordered + ["error"]], analyses
+
+
+def group_means(runs: pd.DataFrame) -> pd.DataFrame:
+    """Mean, sample std and seed count of :data:`GROUPED` per (mu, b)."""
+    cols = [c for c in GROUPED if c in runs.columns]
+    ok = runs.dropna(subset=["mu", "b"])
+    if ok.empty:
+        return pd.DataFrame(columns=["mu", "b", "n_runs"]
+                            + [f"{c}_{s}" for c in cols for s in ("mean", "std")])
+    g = ok.groupby(["mu", "b"])[cols].agg(["mean", "std"])
+    g.columns = [f"{c}_{s}" for c, s in g.columns]
+    g["n_runs"] = ok.groupby(["mu", "b"]).size()
+    return g.reset_index()
+
+
+def _nearest(values, target):
+    values = np.asarray(sorted(set(values)), dtype=float)
+    return float(values[np.argmin(np.abs(values - target))]) if len(values) else math.nan
+
+
+def reference_mu(runs: pd.DataFrame, target: float = REFERENCE_MU) -> float:
+    """The μ present in the sweep closest to ``target``; NaN if none known."""
+    return _nearest(runs["mu"].dropna(), target)
+
+
+def choose_fabric_pairs(runs: pd.DataFrame, targets=DEFAULT_FABRIC_PAIRS) -> list:
+    """For each target (μ, b): nearest μ present, then nearest b at that μ."""
+    ok = runs.dropna(subset=["mu", "b"])
+    chosen = []
+    for mu_t, b_t in targets:
+        mu = _nearest(ok["mu"], mu_t)
+        if not math.isfinite(mu):
+            break
+        b = _nearest(ok.loc[ok["mu"] == mu, "b"], b_t)
+        if (mu, b) not in chosen:
+            chosen.append((mu, b))
+    return chosen
+
+
+def _mean_curve(arrays):
+    """Element-wise nanmean of equal-length arrays (else the first array)."""
+    arrays = [np.asarray(a, dtype=float) for a in arrays]
+    if not arrays:
+        return np.array([])
+    if len({len(a) for a in arrays}) != 1:
+        return arrays[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN bins stay NaN
+        return np.nanmean(np.stack(arrays), axis=0)
+
+
+def _mean_pfn(pfns):
+    """Average P(f) of several runs on their common bin grid (zero-padded)."""
+    widths = {p.get("bin_width") for p in pfns}
+    pfns = [p for p in pfns if len(p["bin_centres"])]
+    if not pfns:
+        return np.array([]), np.array([])
+    longest = max(pfns, key=lambda p: len(p["bin_centres"]))
+    if len(widths) != 1:
+        return np.asarray(longest["bin_centres"]), np.asarray(longest["density"], float)
+    n = len(longest["bin_centres"])
+    dens = np.stack([np.pad(np.asarray(p["density"], float), (0, n - len(p["density"])))
+                     for p in pfns])
+    return np.asarray(longest["bin_centres"]), dens.mean(axis=0)
+
+
+def _runs_at(runs, mu, b=None):
+    sel = runs["mu"] == mu
+    if b is not None:
+        sel &= runs["b"] == b
+    return runs.loc[sel & (runs["error"] == "")]
+
+
+# --------------------------------------------------------------------------
+# checks against the paper
+# --------------------------------------------------------------------------
+
+def k_a_fit(runs):
+    """Linear fit K = -alpha A + beta over all runs: (alpha, beta, r2, fit)."""
+    fit = measures.polyfit_r2(runs["A"], runs["K"], 1)
+    return -fit["coef"][0], fit["coef"][1], fit["r2"], fit
+
+
+def nu_z_fit(runs):
+    """Single ν(Z) fit over all runs: quadratic, linear with 2 distinct Z."""
+    z = runs["coordination_number"].to_numpy(float)
+    nu = runs["volume_fraction"].to_numpy(float)
+    distinct = len(np.unique(z[np.isfinite(z) & np.isfinite(nu)]))
+    return measures.polyfit_r2(z, nu, 2 if distinct >= 3 else 1)
+
+
+def _slopes(groups, quantity):
+    """{μ: slope of a linear fit of the per-(μ,b) mean vs b} (≥ 2 b only)."""
+    out = {}
+    col = f"{quantity}_mean"
+    for mu, g in groups.groupby("mu"):
+        fit = measures.polyfit_r2(g["b"], g[col], 1)
+        if math.isfinite(fit["coef"][0]):
+            out[mu] = fit["coef"][0]
+    return out
+
+
+def _trend(groups, quantity, sign):
+    slopes = _slopes(groups, quantity)
+    if not slopes:
+        return "n/a (not enough data)", "needs ≥ 2 values of b at one μ"
+    good = [np.sign(s) == sign for s in slopes.values()]
+    detail = ", ".join(f"μ={mu:g}: {s:+.3g}" for mu, s in slopes.items())
+    return ("yes" if all(good) else "no"), f"slope d/db per μ: {detail}"
+
+
+def trends(groups, runs) -> list[tuple[str, str, str]]:
+    """Qualitative checks: (check, yes/no/n/a, detail)."""
+    rows = [("ν falls as b grows", *_trend(groups, "volume_fraction", -1)),
+            ("Z falls as b grows", *_trend(groups, "coordination_number", -1)),
+            ("K falls as b grows", *_trend(groups, "K", -1)),
+            ("A grows with b", *_trend(groups, "A", +1))]
+
+    ranges = {}
+    for mu, g in groups.groupby("mu"):
+        v = g["volume_fraction_mean"].dropna()
+        if g.loc[v.index, "b"].nunique() >= 2:
+            ranges[mu] = float(v.max() - v.min())
+    low = [mu for mu in ranges if math.isclose(mu, PLATEAU_MU, abs_tol=1e-9)]
+    high = [mu for mu in ranges if mu > PLATEAU_MU + 1e-9]
+    if low and high:
+        r0 = ranges[low[0]]
+        ok = all(ranges[mu] > r0 for mu in high)
+        detail = "range of ν over b: " + ", ".join(f"μ={mu:g}: {ranges[mu]:.4f}"
+                                                   for mu in sorted(ranges))
+        rows.append(("effect of b small at μ=0.08, larger at higher μ",
+                     "yes" if ok else "no", detail))
+    else:
+        rows.append(("effect of b small at μ=0.08, larger at higher μ",
+                     "n/a (not enough data)", "needs ≥ 2 b at μ=0.08 and at a higher μ"))
+
+    ok = runs.dropna(subset=["volume_fraction", "coordination_number"])
+    if ok["mu"].nunique() >= 2 and len(ok) >= 4:
+        fit = nu_z_fit(ok)
+        if math.isfinite(fit["r2"]):
+            rows.append(("ν against Z collapses onto one curve",
+                         "yes" if fit["r2"] >= COLLAPSE_R2 else "no",
+                         f"R² of one {'quadratic' if len(fit['coef']) == 3 else 'linear'} "
+                         f"fit ν(Z) over {fit['n']} runs = {fit['r2']:.3f} "
+                         f"(yes if ≥ {COLLAPSE_R2})"))
+            return rows
+    rows.append(("ν against Z collapses onto one curve", "n/a (not enough data)",
+                 "needs ≥ 4 runs over ≥ 2 values of μ"))
+    return rows
+
+
+def _fmt(x, digits=3):
+    return "n/a" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def _diff(ours, paper, digits=3):
+    return "n/a" if not math.isfinite(ours) else f"{ours - paper:+.{digits}f}"
+
+
+def comparison_markdown(runs, groups, skipped) -> str:
+    """Text of comparison.md: paper values beside ours, then trend checks."""
+    good = runs[runs["error"] == ""]
+    lines = ["# Comparison with the paper", "",
+             f"Runs analysed: {len(good)}"
+             + (f" (skipped: {len(skipped)})" if skipped else "")
+             + f"; μ values: {', '.join(f'{m:g}' for m in sorted(good['mu'].dropna().unique())) or 'n/a'}"
+             + f"; b values: {', '.join(f'{b:g}' for b in sorted(good['b'].dropna().unique())) or 'n/a'}.",
+             "Per-(μ, b) values are means over seeds; figure error bars are ±1 sample "
+             "standard deviation over seeds.", ""]
+
+    plateau = groups[np.isclose(groups["mu"], PLATEAU_MU, atol=1e-9)] if len(groups) else groups
+    lines += [f"## Plateau values at μ = {PLATEAU_MU:g}", ""]
+    if len(plateau):
+        row = plateau.sort_values("b").iloc[-1]
+        lines.append(f"Ours: mean over {int(row['n_runs'])} run(s) at the largest b "
+                     f"present, b = {row['b']:g}.")
+        ours = {"nu": row["volume_fraction_mean"], "Z": row["coordination_number_mean"],
+                "K": row["K_mean"]}
+    else:
+        lines.append(f"No run at μ = {PLATEAU_MU:g}.")
+        ours = {"nu": math.nan, "Z": math.nan, "K": math.nan}
+    lines += ["", "| quantity | paper | ours | ours − paper |", "|---|---|---|---|"]
+    for key, label in (("nu", "volume fraction ν"), ("Z", "coordination number Z"),
+                       ("K", "K = σ_h/σ_v")):
+        lines.append(f"| {label} | {PAPER[key]:g} | {_fmt(ours[key])} | "
+                     f"{_diff(ours[key], PAPER[key])} |")
+
+    alpha, beta, r2, fit = k_a_fit(good)
+    lines += ["", "## K–A relation, fit K = −αA + β over all runs", ""]
+    if not math.isfinite(alpha):
+        lines.append("n/a (not enough data): the fit needs ≥ 2 distinct values of A.")
+        lines.append("")
+    lines += ["| parameter | paper | ours | ours − paper |", "|---|---|---|---|"]
+    for key, value in (("alpha", alpha), ("beta", beta), ("r2", r2)):
+        label = {"alpha": "α", "beta": "β", "r2": "R²"}[key]
+        lines.append(f"| {label} | {PAPER[key]:g} | {_fmt(value)} | {_diff(value, PAPER[key])} |")
+    lines += ["", "Isotropic theory for comparison: K = (1 − A/2)/(1 + A/2) "
+              "(slope −1 and intercept 1 at A = 0).", ""]
+
+    lines += ["## Qualitative trends", "", "| check | result | detail |", "|---|---|---|"]
+    for check, result, detail in trends(groups, good):
+        lines.append(f"| {check} | {result} | {detail} |")
+
+    if len(groups):
+        lines += ["", "## Per-(μ, b) means", "",
+                  "| μ | b | runs | ν | Z | K | A | a_c |", "|---|---|---|---|---|---|---|---|"]
+        for _, g in groups.sort_values(["mu", "b"]).iterrows():
+            lines.append(f"| {g['mu']:g} | {g['b']:g} | {int(g['n_runs'])} | "
+                         f"{_fmt(g['volume_fraction_mean'], 4)} | "
+                         f"{_fmt(g['coordination_number_mean'])} | {_fmt(g['K_mean'])} | "
+                         f"{_fmt(g['A_mean'])} | {_fmt(g['fabric_anisotropy_mean'])} |")
+    if skipped:
+        lines += ["", "## Skipped runs", ""]
+        lines += [f"- `{name}`: {err}" for name, err in skipped]
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------
+# driver
+# --------------------------------------------------------------------------
+
+def write_figures(sweep: Path, runs, groups, analyses, formats=FORMATS,
+                  fabric_pairs=DEFAULT_FABRIC_PAIRS, mu_ref=REFERENCE_MU) -> list[Path]:
+    from . import figures
+
+    out = sweep / "figures"
+    good = runs[runs["error"] == ""]
+    w = []
+    w += figures.sweep_vs_b(groups, "volume_fraction", "volume fraction ν [–]",
+                            out / "nu_vs_b", formats)
+    w += figures.sweep_vs_b(groups, "coordination_number",
+                            "coordination number Z (no rattlers) [–]", out / "Z_vs_b", formats)
+    w += figures.sweep_nu_vs_z(good, nu_z_fit(good), out / "nu_vs_Z", formats)
+
+    curves = []
+    for mu, b in choose_fabric_pairs(good, fabric_pairs):
+        sel = _runs_at(good, mu, b)
+        hists = [analyses[r]["fabric_hist"] for r in sel["run"]]
+        curves.append((f"μ = {mu:g}, b = {b:g} ({len(hists)} run{'s' * (len(hists) > 1)})",
+                       hists[0]["theta_deg"],
+                       _mean_curve([h["relative_density"] for h in hists])))
+    w += figures.sweep_fabric_polar(curves, out / "fabric_polar", formats)
+
+    w += figures.sweep_vs_b(groups, "K", "K = σ_h/σ_v [–]", out / "K_vs_b", formats)
+
+    mu = reference_mu(good, mu_ref)
+    fn_series, pfn_series = [], []
+    if math.isfinite(mu):
+        at_mu = _runs_at(good, mu)
+        for b, sel in at_mu.dropna(subset=["b"]).groupby("b"):
+            an = [analyses[r] for r in sel["run"]]
+            fn_series.append((b, an[0]["fn_angular"]["theta_deg"],
+                              _mean_curve([a["fn_angular"]["fn_ratio"] for a in an]),
+                              float(np.nanmean(sel["A"])) if sel["A"].notna().any()
+                              else math.nan))
+            pfn_series.append((b, *_mean_pfn([a["pfn"] for a in an])))
+    w += figures.sweep_fn_angular(fn_series, mu, out / "fn_angular", formats)
+    w += figures.sweep_k_vs_a(good, k_a_fit(good)[3], out / "K_vs_A", formats)
+    w += figures.sweep_pfn(pfn_series, mu, out / "pfn", formats)
+    return w
+
+
+def aggregate(sweep_dir, force=False, run_figures=True, strict=False,
+              formats=FORMATS, fabric_pairs=DEFAULT_FABRIC_PAIRS,
+              mu_ref=REFERENCE_MU) -> dict:
+    """Analyse all runs below ``sweep_dir`` and write the sweep outputs."""
+    sweep = Path(sweep_dir)
+    runs, analyses = collect(sweep, force=force, run_figures=run_figures, strict=strict)
+    good = runs[runs["error"] == ""]
+    if good.empty:
+        raise PostprocError(f"{sweep}: no run could be analysed "
+                            f"(first error: {runs['error'].iloc[0]})")
+    skipped = list(runs.loc[runs["error"] != "", ["run", "error"]].itertuples(index=False))
+    groups = group_means(good)
+    io.write_csv(sweep / SUMMARY_CSV, runs)
+    io.write_csv(sweep / GROUPED_CSV, groups)
+    figs = write_figures(sweep, runs, groups, analyses, formats, fabric_pairs, mu_ref)
+    io.write_text(sweep / COMPARISON_MD, comparison_markdown(runs, groups, skipped))
+    return {"runs": runs, "groups": groups, "figures": figs,
+            "n_runs": len(good), "n_skipped": len(skipped)}

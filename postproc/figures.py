@@ -1,0 +1,387 @@
+"""Matplotlib figures for one run and for a sweep (Agg backend, no display).
+
+Every function takes already computed data (see :mod:`postproc.analyze` and
+:mod:`postproc.aggregate`) and writes files atomically; none computes a
+measure itself except for evaluating fitted curves.  Figures with nothing
+to show are still written, with a note in the plot.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless machines and CI: never open a window
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from matplotlib.collections import EllipseCollection, LineCollection  # noqa: E402
+
+from . import io  # noqa: E402
+from .measures import k_isotropic_theory  # noqa: E402
+
+DPI = 120
+SIGMA_LABEL = r"$\sigma_v$ [N/m]"
+ERRORBAR_NOTE = "error bars: ±1 sample std over seeds"
+
+
+def save(fig, stem: str | Path, formats=("png",)) -> list[Path]:
+    """Save ``fig`` as ``stem.<fmt>`` for each format (atomic), then close it."""
+    stem = Path(stem)
+    written = []
+    for fmt in formats:
+        path = stem.with_suffix("." + fmt)
+        io.atomic_write(path, lambda fh, f=fmt: fig.savefig(fh, format=f, dpi=DPI),
+                        binary=True)
+        written.append(path)
+    plt.close(fig)
+    return written
+
+
+def _note(ax, text: str) -> None:
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center",
+            fontsize=10, color="0.4", wrap=True)
+
+
+def _mirror(theta_deg, values):
+    """Angles in [0,180) -> closed curve over [0,360] (a normal and its
+    opposite are the same contact direction)."""
+    theta = np.radians(np.concatenate([theta_deg, np.asarray(theta_deg) + 180.0]))
+    values = np.concatenate([values, values])
+    return np.append(theta, theta[0] + 2 * np.pi), np.append(values, values[0])
+
+
+def _colours(values, cmap="viridis"):
+    values = list(values)
+    if len(values) <= 1:
+        return {v: "C0" for v in values}
+    cm = plt.get_cmap(cmap)
+    return {v: cm(0.9 * k / (len(values) - 1)) for k, v in enumerate(values)}
+
+
+def _finite(a) -> bool:
+    return bool(np.isfinite(np.asarray(a, dtype=float)).any())
+
+
+# --------------------------------------------------------------------------
+# one run
+# --------------------------------------------------------------------------
+
+def run_fabric_polar(analysis: dict, stem, formats=("png",)):
+    """Polar diagram of the contact-normal density (1 = isotropic)."""
+    fig = plt.figure(figsize=(4.6, 4.6))
+    ax = fig.add_subplot(projection="polar")
+    hist = analysis["fabric_hist"]
+    theta, rel = np.asarray(hist["theta_deg"]), np.asarray(hist["relative_density"], float)
+    if _finite(rel):
+        t, r = _mirror(theta, rel)
+        ax.plot(t, r, "o-", ms=3, label="contacts")
+        a_c, th_c = analysis["fabric_anisotropy"], analysis["fabric_direction_deg"]
+        if _finite([a_c, th_c]):
+            tt = np.linspace(0, 2 * np.pi, 361)
+            ax.plot(tt, 1 + a_c * np.cos(2 * (tt - np.radians(th_c))), "k--", lw=1,
+                    label=rf"$1+a_c\cos 2(\theta-\theta_c)$, $a_c$={a_c:.3f}, "
+                          rf"$\theta_c$={th_c:.0f}°")
+        ax.legend(loc="lower center", bbox_to_anchor=(0.5, -0.22), fontsize=8)
+    else:
+        _note(ax, "no force-carrying particle contacts")
+    ax.set_title("contact normals P(θ)/P_iso", fontsize=10)
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
+def _fn_angular_axes(ax, series, note_if_empty=True):
+    """series: list of (label, theta_deg, fn_ratio, A, colour)."""
+    drawn = False
+    tt = np.linspace(0, 180, 181)
+    for label, theta, ratio, A, colour in series:
+        ratio = np.asarray(ratio, dtype=float)
+        if not _finite(ratio):
+            continue
+        ax.plot(theta, ratio, "o", ms=3, color=colour, label=label)
+        if _finite([A]):
+            ax.plot(tt, 1 - A * np.cos(np.radians(2 * tt)), "-", color=colour, lw=1)
+        drawn = True
+    ax.set_xlabel("contact direction θ [deg]")
+    ax.set_ylabel(r"$\langle f_n\rangle_\theta / \langle f_n\rangle$ [–]")
+    ax.set_xlim(0, 180)
+    ax.set_xticks(range(0, 181, 30))
+    if drawn:
+        ax.legend(fontsize=8)
+    elif note_if_empty:
+        _note(ax, "no force-carrying particle contacts")
+
+
+def run_fn_angular(analysis: dict, stem, formats=("png",)):
+    """Mean normal force by direction, with the fit 1 - A cos 2θ."""
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    d = analysis["fn_angular"]
+    A, se, r2 = analysis["A"], analysis["A_stderr"], analysis["A_r2"]
+    label = "data (3° bins)"
+    if _finite([A]):
+        label += f"; fit 1−A cos2θ: A = {A:.3f} ± {se:.3f}, R² = {r2:.3f}"
+    _fn_angular_axes(ax, [(label, d["theta_deg"], d["fn_ratio"], A, "C0")])
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
+def _pfn_axes(ax_log, ax_lin, series):
+    """series: list of (label, bin_centres, density, colour)."""
+    drawn = False
+    for label, x, p, colour in series:
+        x, p = np.asarray(x, float), np.asarray(p, float)
+        if len(x) == 0:
+            continue
+        pos = p > 0
+        ax_log.semilogy(x[pos], p[pos], "o-", ms=2.5, lw=1, color=colour, label=label)
+        low = x <= 1.0
+        ax_lin.plot(x[low], p[low], "o-", ms=2.5, lw=1, color=colour, label=label)
+        drawn = True
+    ax_log.set_title("tail (log scale)", fontsize=10)
+    ax_lin.set_title(r"below the mean ($f_n<\langle f_n\rangle$)", fontsize=10)
+    for ax in (ax_log, ax_lin):
+        ax.set_xlabel(r"$f_n/\langle f_n\rangle$ [–]")
+        ax.set_ylabel(r"P($f_n/\langle f_n\rangle$) [–]")
+        if drawn:
+            ax.legend(fontsize=8)
+        else:
+            _note(ax, "no force-carrying particle contacts")
+    ax_lin.set_xlim(0, 1)
+    if drawn:
+        ax_lin.set_ylim(bottom=0)
+
+
+def run_pfn(analysis: dict, stem, formats=("png",)):
+    """Probability density of normal forces: log tail and linear weak part."""
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.8))
+    d = analysis["pfn"]
+    label = f"weak fraction (f<0.2⟨f⟩) = {analysis['weak_contact_fraction']:.3f}" \
+        if _finite([analysis["weak_contact_fraction"]]) else "data"
+    _pfn_axes(a1, a2, [(label, d["bin_centres"], d["density"], "C0")])
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
+def run_history(history: pd.DataFrame, stem, formats=("png",)):
+    """ν, Z, σ_v and kinetic energy against time, phases shaded."""
+    panels = [("volume_fraction", "ν [–]", False),
+              ("coordination_number", "Z [–]", False),
+              ("sigma_v", SIGMA_LABEL, False),
+              ("kinetic_energy", "kinetic energy [J]", True)]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 8), sharex=True)
+    t = history["time"].to_numpy(float)
+    # Contiguous stretches of one phase; a phase may come back later.
+    seg = (history["phase"] != history["phase"].shift()).cumsum()
+    spans = history.groupby(seg).agg(phase=("phase", "first"),
+                                     t0=("time", "min"), t1=("time", "max"))
+    # Stretch each span to the next one's start so the shading has no gaps.
+    if len(spans):
+        spans["t1"] = spans["t0"].shift(-1).fillna(spans["t1"].iloc[-1])
+    names = list(dict.fromkeys(spans["phase"]))
+    colour = {p: plt.get_cmap("Pastel1")(k % 9) for k, p in enumerate(names)}
+    for ax, (col, label, log) in zip(axes, panels):
+        for _, s in spans.iterrows():
+            ax.axvspan(s.t0, s.t1, color=colour[s.phase], alpha=0.6, lw=0)
+        y = history[col].to_numpy(float)
+        if log and (y > 0).any():
+            ax.set_yscale("log", nonpositive="mask")
+        if _finite(y):
+            ax.plot(t, y, "k-", lw=1)
+        else:
+            _note(ax, "no data")
+        ax.set_ylabel(label)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=colour[p], alpha=0.6) for p in names]
+    if handles:
+        axes[0].legend(handles, names, fontsize=8, ncol=min(4, len(names)),
+                       loc="lower center", bbox_to_anchor=(0.5, 1.0), title="phase")
+    axes[-1].set_xlabel("time [s]")
+    if len(t) == 0:
+        _note(axes[0], "history.csv has no rows")
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
+def run_packing(particles: pd.DataFrame, contacts: pd.DataFrame, backbone_ids,
+                walls: pd.DataFrame, stem, formats=("png",)):
+    """Disks (rattlers in grey) and force chains, line width ∝ fn/<fn>."""
+    fig, ax = plt.subplots(figsize=(6, 6))
+    xy = particles[["x", "y"]].to_numpy(float)
+    r = particles["radius"].to_numpy(float)
+    is_bb = particles["id"].isin(backbone_ids).to_numpy()
+    face = np.where(is_bb[:, None], [[0.75, 0.82, 0.95, 1]], [[0.85, 0.85, 0.85, 1]])
+    ax.add_collection(EllipseCollection(2 * r, 2 * r, np.zeros_like(r), units="xy",
+                                        offsets=xy, offset_transform=ax.transData,
+                                        facecolors=face, edgecolors="0.5",
+                                        linewidths=0.2))
+    if len(contacts):
+        pos = particles.set_index("id")[["x", "y"]]
+        p1 = pos.loc[contacts["id1"]].to_numpy(float)
+        p2 = pos.loc[contacts["id2"]].to_numpy(float)
+        f = contacts["fn"].to_numpy(float)
+        ax.add_collection(LineCollection(np.stack([p1, p2], axis=1), colors="firebrick",
+                                         linewidths=1.5 * f / f.mean()))
+    pos_w = dict(zip(walls["name"], walls["position"]))
+    for name in ("left", "right"):
+        if name in pos_w:
+            ax.axvline(pos_w[name], color="k", lw=1)
+    for name in ("bottom", "top"):
+        if name in pos_w:
+            ax.axhline(pos_w[name], color="k", lw=1)
+    if len(xy):
+        pad = r.max()
+        ax.set_xlim(min(xy[:, 0].min() - pad, pos_w.get("left", np.inf)),
+                    max(xy[:, 0].max() + pad, pos_w.get("right", -np.inf)))
+        ax.set_ylim(min(xy[:, 1].min() - pad, pos_w.get("bottom", np.inf)),
+                    max(xy[:, 1].max() + pad, pos_w.get("top", -np.inf)))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title("packing and normal-force chains (grey: rattlers)", fontsize=10)
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
+# --------------------------------------------------------------------------
+# sweep
+# --------------------------------------------------------------------------
+
+def sweep_vs_b(groups: pd.DataFrame, quantity: str, ylabel: str, stem,
+               formats=("png", "pdf"), theory=None):
+    """``quantity`` against b, one curve per μ (mean ± std over seeds).
+
+    ``groups`` has columns mu, b, <quantity>_mean, <quantity>_std.
+    """
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    mean, std = f"{quantity}_mean", f"{quantity}_std"
+    drawn = False
+    mus = sorted(groups["mu"].unique()) if len(groups) else []
+    colour = _colours(mus, "plasma")
+    for mu in mus:
+        g = groups[(groups["mu"] == mu) & np.isfinite(groups[mean])].sort_values("b")
+        if g.empty:
+            continue
+        ax.errorbar(g["b"], g[mean], yerr=g[std].fillna(0.0), fmt="o-", ms=4,
+                    capsize=3, color=colour[mu], label=f"μ = {mu:g}")
+        drawn = True
+    ax.set_xlabel("rolling resistance b [–]")
+    ax.set_ylabel(ylabel)
+    if drawn:
+        ax.legend(fontsize=8, title=ERRORBAR_NOTE, title_fontsize=7)
+    else:
+        _note(ax, f"no finite {quantity} with known b and μ")
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
+def sweep_nu_vs_z(runs: pd.DataFrame, fit: dict, stem, formats=("png", "pdf")):
+    """ν against Z for all runs, coloured by μ, with one quadratic fit."""
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    ok = runs[np.isfinite(runs["volume_fraction"]) & np.isfinite(runs["coordination_number"])]
+    if ok.empty:
+        _note(ax, "no run with finite ν and Z")
+    else:
+        mus = sorted(ok["mu"].dropna().unique())
+        colour = _colours(mus, "plasma")
+        for mu in mus:
+            g = ok[ok["mu"] == mu]
+            ax.plot(g["coordination_number"], g["volume_fraction"], "o", ms=4,
+                    color=colour[mu], label=f"μ = {mu:g}")
+        rest = ok[ok["mu"].isna()]
+        if len(rest):
+            ax.plot(rest["coordination_number"], rest["volume_fraction"], "o", ms=4,
+                    color="0.5", label="μ unknown")
+        if _finite(fit["coef"]):
+            z = np.linspace(ok["coordination_number"].min(),
+                            ok["coordination_number"].max(), 100)
+            ax.plot(z, np.polyval(fit["coef"], z), "k--", lw=1,
+                    label=f"quadratic fit, R² = {fit['r2']:.3f}")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("coordination number Z (no rattlers) [–]")
+    ax.set_ylabel("volume fraction ν [–]")
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
+def sweep_fabric_polar(curves: list, stem, formats=("png", "pdf")):
+    """curves: list of (label, theta_deg, relative_density)."""
+    fig = plt.figure(figsize=(5, 5))
+    ax = fig.add_subplot(projection="polar")
+    drawn = False
+    for k, (label, theta, rel) in enumerate(curves):
+        rel = np.asarray(rel, float)
+        if not _finite(rel):
+            continue
+        t, r = _mirror(np.asarray(theta, float), rel)
+        ax.plot(t, r, "-", lw=1.5, color=f"C{k}", label=label)
+        drawn = True
+    if drawn:
+        ax.legend(loc="lower center", bbox_to_anchor=(0.5, -0.25), fontsize=8, ncol=1)
+    else:
+        _note(ax, "no fabric data")
+    ax.set_title("contact-normal density P(θ)/P_iso [–]", fontsize=10)
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
+def sweep_fn_angular(series: list, mu: float, stem, formats=("png", "pdf")):
+    """series: list of (b, theta_deg, fn_ratio, A) at one μ."""
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    colour = _colours([s[0] for s in series])
+    _fn_angular_axes(ax, [(f"b = {b:g}, A = {A:.3f}" if _finite([A]) else f"b = {b:g}",
+                           th, ra, A, colour[b]) for b, th, ra, A in series])
+    ax.set_title("normal force by direction" +
+                 (f", μ = {mu:g} (lines: 1 − A cos 2θ)" if _finite([mu]) else ""),
+                 fontsize=10)
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
+def sweep_k_vs_a(runs: pd.DataFrame, fit: dict, stem, formats=("png", "pdf")):
+    """K against A for all runs with the linear fit and the isotropic theory."""
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    ok = runs[np.isfinite(runs["A"]) & np.isfinite(runs["K"])]
+    if ok.empty:
+        _note(ax, "no run with finite K and A")
+    else:
+        mus = sorted(ok["mu"].dropna().unique())
+        colour = _colours(mus, "plasma")
+        for mu in mus:
+            g = ok[ok["mu"] == mu]
+            ax.plot(g["A"], g["K"], "o", ms=4, color=colour[mu], label=f"μ = {mu:g}")
+        rest = ok[ok["mu"].isna()]
+        if len(rest):
+            ax.plot(rest["A"], rest["K"], "o", ms=4, color="0.5", label="μ unknown")
+        lo, hi = min(0.0, ok["A"].min()), max(ok["A"].max(), 0.1)
+        a = np.linspace(lo, hi, 100)
+        ax.plot(a, k_isotropic_theory(a), "k:", lw=1.2,
+                label="theory K = (1 − A/2)/(1 + A/2)")
+        if _finite(fit["coef"]):
+            alpha, beta = -fit["coef"][0], fit["coef"][1]
+            ax.plot(a, beta - alpha * a, "k--", lw=1,
+                    label=f"fit K = −αA + β")
+            ax.text(0.97, 0.97, f"α = {alpha:.3f}\nβ = {beta:.3f}\nR² = {fit['r2']:.3f}",
+                    transform=ax.transAxes, ha="right", va="top", fontsize=9,
+                    bbox=dict(fc="white", ec="0.7"))
+        else:
+            ax.text(0.97, 0.97, "fit needs ≥ 2 distinct A", transform=ax.transAxes,
+                    ha="right", va="top", fontsize=9, color="0.4")
+        ax.legend(fontsize=8, loc="lower left")
+    ax.set_xlabel("normal-force anisotropy A [–]")
+    ax.set_ylabel("K = σ_h/σ_v [–]")
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
+def sweep_pfn(series: list, mu: float, stem, formats=("png", "pdf")):
+    """series: list of (b, bin_centres, density) at one μ."""
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    colour = _colours([s[0] for s in series])
+    _pfn_axes(a1, a2, [(f"b = {b:g}", x, p, colour[b]) for b, x, p in series])
+    if _finite([mu]):
+        fig.suptitle(f"normal-force distribution, μ = {mu:g}", fontsize=10)
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+

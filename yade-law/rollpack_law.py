@@ -1,0 +1,323 @@
+"""rollpack_law -- the study's 2-D contact law realised with YADE's own classes.
+
+The law (SI units throughout):
+
+* disks of radius r [m] held in the x-y plane, mass m = rho_A*pi*r**2 [kg]
+  (rho_A the areal density, 2400 kg/m**2) and moment of inertia I = m*r**2/2
+  [kg*m**2] (a 2-D disk, not YADE's 2/5*m*r**2 sphere);
+* particle-particle contacts: linear springs kn = 4.0e7 N/m, ks = 1.0e7 N/m
+  whatever the radii, Coulomb friction mu, and an elastic rolling moment
+  M_r = -kr*theta_r with kr = kn*(b*d_min)**2 [N*m/rad], d_min = 2*min(r1, r2),
+  theta_r the relative rotation theta1 - theta2 since the contact formed; the
+  moment is -kr*theta_r on body 1 and +kr*theta_r on body 2, with no threshold;
+* particle-wall contacts: the same kn and ks, no friction, no rolling moment.
+
+How it is realised in Debian's YADE 2023.02a, which ships no headers (so no
+compiled plugin can be built):
+
+* each disk gets its own CohFrictMat with young = kn/r and poisson = ks/kn,
+  because Ip2_CohFrictMat_CohFrictMat_CohFrictPhys builds kn as the harmonic
+  form 2*E1R1*E2R2/(E1R1 + E2R2): equal E*R on both sides gives exactly kn;
+* walls carry a FrictMat with zero friction; the (CohFrictMat, FrictMat) pair
+  falls through to Ip2_FrictMat_FrictMat_FrictPhys, whose kn and ks are set by
+  constant MatchMakers, and to Law2_ScGeom_FrictPhys_CundallStrack (no moment);
+* Law2_ScGeom6D_CohFrictPhys_CohesionMoment in its total form
+  (useIncrementalForm=False) rebuilds M = kr*theta_r from the orientations
+  every step, so a kr written after the contact is created is exact from then
+  on. YADE's own kr (alphaKr-based) cannot equal kn*(b*d_min)**2 for all pairs,
+  so the materials carry alphaKr = 0 and :meth:`DiskLaw.assign_rolling_stiffness`
+  writes the exact kr into every contact made real in the current step. It runs
+  as the last engine of every step; a new contact's first moment is evaluated
+  at theta_r = 0 (its reference orientations are taken that same step), so
+  nothing is lost and every moment that acts on a disk uses the exact kr.
+
+The module knows nothing of any scenario: it adds disks and walls, builds the
+engines that integrate them, and reads the contact state back.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+
+YADE_PY = "/usr/lib/x86_64-linux-gnu/yade-double/py"
+
+KN = 4.0e7  #: normal spring stiffness [N/m]
+KS = 1.0e7  #: tangential spring stiffness [N/m]
+AREAL_DENSITY = 2400.0  #: areal density of the disks [kg/m**2]
+
+
+def import_yade():
+    """Import YADE from Debian's package into a plain python3 as well as under
+    ``yade``; one OpenMP thread unless OMP_NUM_THREADS says otherwise, so that
+    a seed reproduces a run exactly."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if YADE_PY not in sys.path:
+        sys.path.insert(1, YADE_PY)
+    import yade  # noqa: F401  (boots the C++ core and registers its classes)
+    return yade
+
+
+# ---------------------------------------------------------------- the law itself
+
+
+def rolling_stiffness(kn: float, b: float, r1: float, r2: float) -> float:
+    """Rolling stiffness kr = kn*(b*d_min)**2 [N*m/rad] of a contact between
+    disks of radii r1, r2 [m]; kn in N/m, b the dimensionless contact-diameter
+    ratio (a = b*d_min), d_min = 2*min(r1, r2)."""
+    if b < 0 or b > 1:
+        raise ValueError(f"rolling friction coefficient b must lie in [0, 1], got {b}")
+    a = b * 2.0 * min(r1, r2)
+    return kn * a * a
+
+
+def disk_mass(r: float, areal_density: float = AREAL_DENSITY) -> float:
+    """Mass [kg] of a disk of radius r [m]: areal_density*pi*r**2."""
+    return areal_density * math.pi * r * r
+
+
+def disk_inertia(r: float, areal_density: float = AREAL_DENSITY) -> float:
+    """Moment of inertia [kg*m**2] of a disk about its axis: m*r**2/2."""
+    return 0.5 * disk_mass(r, areal_density) * r * r
+
+
+@dataclass(frozen=True)
+class LinearNormal:
+    """Linear normal spring, the same for every pair: f_n = kn*overlap."""
+    kn: float = KN
+
+    def energy(self, overlap: float) -> float:
+        return 0.5 * self.kn * overlap * overlap
+
+
+@dataclass(frozen=True)
+class CoulombTangential:
+    """Linear tangential spring ks, capped by Coulomb friction |f_t| <= mu*f_n."""
+    ks: float = KS
+    mu: float = 0.36
+
+    def energy(self, ft: float) -> float:
+        return 0.5 * ft * ft / self.ks
+
+
+@dataclass(frozen=True)
+class ElasticRolling:
+    """Parameter-free elastic rolling resistance: kr = kn*(b*d_min)**2, no threshold."""
+    b: float = 0.0
+
+    def stiffness(self, kn: float, r1: float, r2: float) -> float:
+        return rolling_stiffness(kn, self.b, r1, r2)
+
+    def energy(self, kr: float, theta_r: float) -> float:
+        return 0.5 * kr * theta_r * theta_r
+
+
+@dataclass(frozen=True)
+class ContactModel:
+    """The contact model as normal, tangential and rolling sub-models, plus the
+    wall rule (same springs, frictionless, no moment)."""
+    normal: LinearNormal = field(default_factory=LinearNormal)
+    tangential: CoulombTangential = field(default_factory=CoulombTangential)
+    rolling: ElasticRolling = field(default_factory=ElasticRolling)
+    areal_density: float = AREAL_DENSITY
+
+    @classmethod
+    def study(cls, b: float = 0.0, mu: float = 0.36, kn: float = KN, ks: float = KS,
+              areal_density: float = AREAL_DENSITY) -> "ContactModel":
+        for name, value in (("b", b), ("mu", mu), ("kn", kn), ("ks", ks), ("areal_density", areal_density)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number, got {value!r}")
+        if b < 0 or b > 1:
+            raise ValueError(f"b must lie in [0, 1], got {b}")
+        if mu < 0:
+            raise ValueError(f"mu must be >= 0, got {mu}")
+        if kn <= 0 or ks <= 0 or areal_density <= 0:
+            raise ValueError("kn, ks and areal_density must be > 0")
+        return cls(LinearNormal(kn), CoulombTangential(ks, mu), ElasticRolling(b), areal_density)
+
+    def kr(self, r1: float, r2: float) -> float:
+        return self.rolling.stiffness(self.normal.kn, r1, r2)
+
+    def elastic_energy(self, overlap: float, ft: float, kr: float, theta_r: float) -> float:
+        """Elastic energy [J] stored in one particle contact."""
+        return self.normal.energy(overlap) + self.tangential.energy(ft) + self.rolling.energy(kr, theta_r)
+
+
+# ---------------------------------------------------------------- YADE binding
+
+#: the law whose engines are running; PyRunner commands are strings, so the
+#: per-step hook finds its law object here.
+ACTIVE: "DiskLaw | None" = None
+
+#: rolling-stiffness modes: "exact" (every step, the default), "periodic" (opt-in,
+#: every `period` steps: young contacts act with kr = 0 for up to period-1 steps),
+#: "stock" (YADE's own alphaKr-based kr, for benchmarks), "none" (no moments).
+MODES = ("exact", "periodic", "stock", "none")
+
+
+class DiskLaw:
+    """Binds a :class:`ContactModel` to YADE's Omega.
+
+    Attributes: ``model`` (the ContactModel), ``mode`` (one of MODES),
+    ``period`` (steps between stiffness passes in "periodic" mode),
+    ``wall_ids`` (set of wall body ids), ``radius`` (dict id -> r [m]).
+    """
+
+    def __init__(self, model: ContactModel, mode: str = "exact", period: int = 1, O=None):
+        global ACTIVE
+        if mode not in MODES:
+            raise ValueError(f"unknown rolling-stiffness mode {mode!r}; choose one of {MODES}")
+        if int(period) < 1:
+            raise ValueError("period must be a positive integer")
+        yade = import_yade()
+        self.y = yade
+        self.O = O if O is not None else yade.Omega()
+        self.model = model
+        self.mode = mode
+        self.period = int(period) if mode == "periodic" else 1
+        self.radius: dict[int, float] = {}
+        self.wall_ids: set[int] = set()
+        self._wall_material = None
+        self._checked_iter = -1
+        self.n_assigned = 0
+        ACTIVE = self
+
+    # -- bodies ---------------------------------------------------------------
+
+    def add_disk(self, x: float, y: float, r: float) -> int:
+        """Add a disk of radius r [m] centred at (x, y) [m]; returns its body id."""
+        y_ = self.y
+        m = self.model
+        if not r > 0:
+            raise ValueError(f"disk radius must be > 0, got {r}")
+        alpha = 2.0 if self.mode == "stock" else 0.0
+        mat = y_.CohFrictMat(young=m.normal.kn / r, poisson=m.tangential.ks / m.normal.kn,
+                             frictionAngle=math.atan(m.tangential.mu), isCohesive=False,
+                             momentRotationLaw=self.mode != "none", alphaKr=alpha, alphaKtw=0.0,
+                             etaRoll=-1.0, etaTwist=-1.0, density=m.areal_density)
+        mid = self.O.materials.append(mat)
+        body = y_.utils.sphere((x, y, 0.0), r, material=mid)
+        mass = disk_mass(r, m.areal_density)
+        inertia = 0.5 * mass * r * r
+        body.state.mass = mass
+        body.state.inertia = (inertia, inertia, inertia)
+        body.state.blockedDOFs = "zXY"
+        bid = self.O.bodies.append(body)
+        self.radius[bid] = r
+        return bid
+
+    def add_wall(self, position: float, axis: int) -> int:
+        """Add an infinite fixed wall normal to `axis` (0: x, 1: y) at `position` [m]."""
+        y_ = self.y
+        if self._wall_material is None:
+            self._wall_material = self.O.materials.append(
+                y_.FrictMat(young=self.model.normal.kn, poisson=self.model.tangential.ks / self.model.normal.kn,
+                            frictionAngle=0.0, density=1.0))
+        pos = [0.0, 0.0, 0.0]
+        pos[axis] = position
+        wid = self.O.bodies.append(y_.utils.wall(tuple(pos), axis=axis, sense=0, material=self._wall_material))
+        self.wall_ids.add(wid)
+        return wid
+
+    # -- engines --------------------------------------------------------------
+
+    def interaction_loop(self):
+        y_ = self.y
+        kn, ks = self.model.normal.kn, self.model.tangential.ks
+        # without always_use_moment_law YADE applies moments to cohesive contacts only
+        laws = [y_.Law2_ScGeom6D_CohFrictPhys_CohesionMoment(
+                    always_use_moment_law=self.mode != "none", useIncrementalForm=False, label="rollingLaw"),
+                y_.Law2_ScGeom_FrictPhys_CundallStrack()]
+        return y_.InteractionLoop(
+            [y_.Ig2_Sphere_Sphere_ScGeom6D(), y_.Ig2_Wall_Sphere_ScGeom()],
+            [y_.Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(),
+             y_.Ip2_FrictMat_FrictMat_FrictPhys(kn=y_.MatchMaker(algo="val", val=kn),
+                                                ks=y_.MatchMaker(algo="val", val=ks))],
+            laws, label="interactions")
+
+    def stiffness_runner(self):
+        """The engine that writes the exact kr into new contacts; it must run after
+        the InteractionLoop of a step and before the next one (last is safest)."""
+        if self.mode in ("stock", "none"):
+            return None
+        return self.y.PyRunner(command="__import__('rollpack_law').ACTIVE.assign_rolling_stiffness()",
+                               iterPeriod=self.period, initRun=True, label="rollingStiffness")
+
+    def engines(self, gravity=(0.0, -9.81, 0.0), damping: float = 0.2, verlet_dist: float = -0.5, extra=()):
+        """The full engine list: reset, collide, interact, `extra`, integrate, kr pass.
+        Local damping spares gravity (dampGravity=False), as in the study."""
+        y_ = self.y
+        engines = [y_.ForceResetter(),
+                   y_.InsertionSortCollider([y_.Bo1_Sphere_Aabb(), y_.Bo1_Wall_Aabb()], verletDist=verlet_dist,
+                                            label="collider"),
+                   self.interaction_loop(), *extra,
+                   y_.NewtonIntegrator(damping=damping, gravity=gravity, dampGravity=False, label="newton")]
+        runner = self.stiffness_runner()
+        if runner is not None:
+            engines.append(runner)
+        return engines
+
+    def assign_rolling_stiffness(self) -> int:
+        """Write kr = kn*(b*d_min)**2 into every particle contact made real since
+        the last pass; returns how many were written."""
+        it_min = self._checked_iter
+        radius = self.radius
+        kr_of = self.model.kr
+        walls = self.wall_ids
+        n = 0
+        for i in self.O.interactions:
+            if i.iterMadeReal > it_min:
+                id1, id2 = i.id1, i.id2
+                if id1 in walls or id2 in walls:
+                    continue
+                i.phys.kr = kr_of(radius[id1], radius[id2])
+                n += 1
+        # the pass runs after the InteractionLoop, so no contact of this step is left
+        self._checked_iter = self.O.iter
+        self.n_assigned += n
+        return n
+
+    def rebind(self):
+        """After O.load(): rebuild radius and wall tables from the loaded bodies."""
+        global ACTIVE
+        self.radius = {}
+        self.wall_ids = set()
+        for b in self.O.bodies:
+            if isinstance(b.shape, self.y.Sphere):
+                self.radius[b.id] = b.shape.radius
+            else:
+                self.wall_ids.add(b.id)
+        self._checked_iter = self.O.iter - 1
+        ACTIVE = self
+
+    # -- reading the contact state back ---------------------------------------
+
+    def contacts(self):
+        """Every real contact as a dict of YADE's own state, SI units:
+        id1, id2, kind ('particle'|'wall'), cx, cy, nx, ny (normal from body 1 to
+        body 2), overlap [m], fn [N] (>= 0 in compression, force on body 2 along n),
+        ft [N] (force on body 2 along t = (-ny, nx)), theta_r [rad] (rotation of
+        body 1 minus body 2 since contact), mr [N*m] (moment on body 1), kr [N*m/rad]."""
+        out = []
+        walls = self.wall_ids
+        for i in self.O.interactions:
+            g, p = i.geom, i.phys
+            n = g.normal
+            nx, ny = float(n[0]), float(n[1])
+            fnv, fsv = p.normalForce, p.shearForce
+            is_wall = i.id1 in walls or i.id2 in walls
+            if is_wall:
+                theta_r = mr = kr = 0.0
+            else:
+                theta_r = float(g.bending[2])
+                mr = -float(p.moment_bending[2])
+                kr = float(p.kr)
+            cp = g.contactPoint
+            out.append(dict(id1=i.id1, id2=i.id2, kind="wall" if is_wall else "particle",
+                            cx=float(cp[0]), cy=float(cp[1]), nx=nx, ny=ny,
+                            overlap=float(g.penetrationDepth),
+                            fn=float(fnv[0]) * nx + float(fnv[1]) * ny,
+                            ft=-float(fsv[0]) * ny + float(fsv[1]) * nx,
+                            theta_r=theta_r, mr=mr, kr=kr))
+        return out
