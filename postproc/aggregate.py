@@ -109,6 +109,10 @@ def collect(sweep_dir, force=False, run_figures=True, strict=False):
             runs[col] = np.nan
     numeric = [c for c in runs.columns if c not in ("run", "converged", "error")]
     runs[numeric] = runs[numeric].apply(pd.to_numeric, errors="coerce")
+    for col in ("seed", "n", "n_particles", "n_contacts"):
+        v = runs[col]
+        if v.notna().any() and (v.dropna() % 1 == 0).all():
+            runs[col] = v.astype("Int64")  # keeps ints as ints next to NaN
     # Parameters written as e.g. 0.36 and 0.36000000001 are the same point.
     for col in ("mu", "b"):
         runs[col] = runs[col].round(10)

@@ -37,7 +37,9 @@ ANALYSIS_KEYS = (
 #: Binned data stored for the aggregate.
 BINNED_KEYS = ("fn_angular", "fabric_hist", "pfn")
 #: Figures of one run, written as figures/<name>.png.
-RUN_FIGURES = ("fabric_polar", "fn_angular", "pfn", "history", "packing")
+# Names differ from the sweep figures so that a sweep folder which is itself a
+# run folder does not get its figures overwritten.
+RUN_FIGURES = ("contact_fabric", "fn_vs_theta", "fn_distribution", "history", "packing")
 
 _PROVENANCE = ("b", "mu", "n", "seed")
 _SIMULATION = ("volume_fraction", "coordination_number", "sigma_v", "sigma_h", "K")
@@ -113,9 +115,9 @@ def write_run_figures(run: io.RunData, analysis: dict, backbone_ids,
     out = run.path / FIGURES_DIR
     pc = measures.force_carrying_particle_contacts(run.contacts)
     written = []
-    written += figures.run_fabric_polar(analysis, out / "fabric_polar", formats)
-    written += figures.run_fn_angular(analysis, out / "fn_angular", formats)
-    written += figures.run_pfn(analysis, out / "pfn", formats)
+    written += figures.run_fabric_polar(analysis, out / "contact_fabric", formats)
+    written += figures.run_fn_angular(analysis, out / "fn_vs_theta", formats)
+    written += figures.run_pfn(analysis, out / "fn_distribution", formats)
     written += figures.run_history(run.history, out / "history", formats)
     written += figures.run_packing(run.particles, pc, backbone_ids, run.walls,
                                    out / "packing", formats)
@@ -164,8 +166,14 @@ def load_analysis(run_dir) -> dict:
 
 
 def load_or_analyze(run_dir, force: bool = False, figures: bool = True) -> dict:
-    """Reuse a fresh ``analysis.json``, else analyse the run (no deposited/)."""
-    if not force and is_fresh(run_dir):
+    """Reuse a fresh ``analysis.json``, else analyse the run (no deposited/).
+
+    With ``figures`` the run is also re-analysed when a run figure is missing.
+    """
+    fig_dir = Path(run_dir) / FIGURES_DIR
+    have_figures = not figures or all((fig_dir / f"{name}.png").exists()
+                                      for name in RUN_FIGURES)
+    if not force and have_figures and is_fresh(run_dir):
         return load_analysis(run_dir)
     analyze_run(run_dir, figures=figures, deposited=False)
     return load_analysis(run_dir)

@@ -189,7 +189,7 @@ def run_history(history: pd.DataFrame, stem, formats=("png",)):
             ax.set_yscale("log", nonpositive="mask")
         if _finite(y):
             ax.plot(t, y, "k-", lw=1)
-        else:
+        elif len(t):
             _note(ax, "no data")
         ax.set_ylabel(label)
     handles = [plt.Rectangle((0, 0), 1, 1, color=colour[p], alpha=0.6) for p in names]
@@ -265,7 +265,7 @@ def sweep_vs_b(groups: pd.DataFrame, quantity: str, ylabel: str, stem,
         ax.errorbar(g["b"], g[mean], yerr=g[std].fillna(0.0), fmt="o-", ms=4,
                     capsize=3, color=colour[mu], label=f"μ = {mu:g}")
         drawn = True
-    ax.set_xlabel("rolling resistance b [–]")
+    ax.set_xlabel("rolling resistance b = a/d_min [–]")
     ax.set_ylabel(ylabel)
     if drawn:
         ax.legend(fontsize=8, title=ERRORBAR_NOTE, title_fontsize=7)

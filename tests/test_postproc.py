@@ -1,0 +1,462 @@
+"""Tests of postproc/ on synthetic data whose answers are known."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.spatial import cKDTree
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+for p in (str(ROOT), str(HERE)):
+    if p not in sys.path:
+        sys.path.insert(0, p)
+
+import synthetic  # noqa: E402
+from postproc import PostprocError, aggregate, analyze, io, measures  # noqa: E402
+from postproc.__main__ import main  # noqa: E402
+
+SMALL = {"nx": 10, "ny": 10}  # keeps each synthetic run at 100 particles
+
+
+# --------------------------------------------------------------------------
+# normal-force anisotropy A
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("A", [0.0, 0.15, 0.4, -0.25])
+@pytest.mark.parametrize("seed", [1, 2])
+def test_fit_recovers_force_anisotropy(A, seed):
+    rng = np.random.default_rng(seed)
+    theta, fn = synthetic.cos2_forces(20000, A, rng, mean=37.0)
+    binned = measures.fn_angular(theta, fn)
+    assert len(binned["theta_deg"]) == 60
+    assert np.allclose(np.diff(binned["theta_deg"]), 3.0)
+    fit = measures.fit_cos2(binned["theta_deg"], binned["fn_ratio"])
+    assert 0 < fit["A_stderr"] < 0.03
+    assert abs(fit["A"] - A) < 3 * fit["A_stderr"]
+
+
+def test_fit_exact_without_noise():
+    theta = np.arange(1.5, 180, 3.0)
+    fit = measures.fit_cos2(theta, 1 - 0.3 * np.cos(np.radians(2 * theta)))
+    assert fit["A"] == pytest.approx(0.3, abs=1e-12)
+    assert fit["A_stderr"] == pytest.approx(0.0, abs=1e-12)
+    assert fit["A_r2"] == pytest.approx(1.0)
+
+
+def test_fit_skips_empty_bins_and_degenerates_to_nan():
+    theta = np.arange(1.5, 180, 3.0)
+    y = 1 - 0.2 * np.cos(np.radians(2 * theta))
+    y[::3] = np.nan
+    assert measures.fit_cos2(theta, y)["A"] == pytest.approx(0.2)
+    assert math.isnan(measures.fit_cos2(theta, np.full_like(theta, np.nan))["A"])
+    empty = measures.fn_angular([], [])
+    assert np.isnan(empty["fn_ratio"]).all()
+
+
+# --------------------------------------------------------------------------
+# packing: volume fraction and coordination
+# --------------------------------------------------------------------------
+
+def test_periodic_hexagonal_lattice():
+    particles, contacts, width, height = synthetic.periodic_hex_network(12, 10, 2e-3)
+    nu = measures.volume_fraction(particles["radius"], width, height)
+    assert nu == pytest.approx(math.pi / (2 * math.sqrt(3)), rel=1e-12)
+    c = measures.coordination(particles["id"], contacts["id1"], contacts["id2"])
+    assert c["coordination_number"] == pytest.approx(6.0)
+    assert c["coordination_number_all"] == pytest.approx(6.0)
+    assert c["rattler_fraction"] == 0.0
+    # Three directions 60 deg apart: the fabric tensor is isotropic.
+    a_c, _ = measures.fabric_anisotropy(contacts["angle_deg"])
+    assert a_c == pytest.approx(0.0, abs=1e-12)
+
+
+def test_finite_hexagonal_patch_interior_has_six_contacts():
+    r = 1e-3
+    xy = synthetic.finite_hex_positions(9, 8, r)
+    pairs = np.array(sorted(cKDTree(xy).query_pairs(2 * r * (1 + 1e-9))))
+    degree = np.bincount(pairs.ravel(), minlength=len(xy))
+    interior = ((xy[:, 0] > 2.5 * r) & (xy[:, 0] < xy[:, 0].max() - 1.5 * r)
+                & (xy[:, 1] > 2 * r) & (xy[:, 1] < xy[:, 1].max() - r))
+    assert interior.sum() > 20
+    assert (degree[interior] == 6).all()
+    # Boundary particles have fewer contacts, none fewer than 2: no rattler.
+    c = measures.coordination(np.arange(len(xy)), pairs[:, 0], pairs[:, 1])
+    assert c["rattler_fraction"] == 0.0
+    assert 4.5 < c["coordination_number"] < 6.0
+
+
+def test_rattlers_removed_iteratively():
+    ids, id1, id2, expected = synthetic.network_with_rattlers()
+    c = measures.coordination(ids, id1, id2)
+    for key in ("coordination_number", "coordination_number_all", "rattler_fraction"):
+        assert c[key] == pytest.approx(expected[key]), key
+    assert c["n_rattlers"] == expected["n_rattlers"]
+
+
+def test_rattler_edge_cases():
+    # A ring keeps everyone (degree 2); a single pair is two rattlers.
+    ring = np.arange(5)
+    c = measures.coordination(ring, ring, np.roll(ring, 1))
+    assert c["coordination_number"] == 2.0 and c["rattler_fraction"] == 0.0
+    c = measures.coordination([7, 9], [7], [9])
+    assert math.isnan(c["coordination_number"])
+    assert c["coordination_number_all"] == 1.0 and c["rattler_fraction"] == 1.0
+    c = measures.coordination([1, 2, 3], [], [])
+    assert c["rattler_fraction"] == 1.0
+
+
+def test_volume_fraction_single_disk():
+    assert measures.volume_fraction([0.5], 2.0, 1.0) == pytest.approx(math.pi / 8)
+
+
+# --------------------------------------------------------------------------
+# fabric
+# --------------------------------------------------------------------------
+
+def test_isotropic_fabric():
+    assert measures.fabric_anisotropy(np.linspace(0, 180, 720, endpoint=False))[0] \
+        == pytest.approx(0.0, abs=1e-12)
+    rng = np.random.default_rng(3)
+    a_c, _ = measures.fabric_anisotropy(rng.uniform(0, 180, 40000))
+    assert a_c < 0.03
+    hist = measures.angular_histogram(rng.uniform(0, 180, 40000))
+    assert np.allclose(hist["relative_density"], 1.0, atol=0.15)
+    assert hist["relative_density"].mean() == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("a_c,theta_c", [(0.4, 30.0), (0.25, 90.0), (0.6, 170.0)])
+def test_anisotropic_fabric(a_c, theta_c):
+    rng = np.random.default_rng(4)
+    angles = synthetic.anisotropic_angles(60000, a_c, theta_c, rng)
+    got, direction = measures.fabric_anisotropy(angles)
+    assert got == pytest.approx(a_c, abs=0.03)
+    # distance on the 180-deg circle
+    assert abs((direction - theta_c + 90) % 180 - 90) < 3.0
+    assert 0 <= direction < 180
+
+
+def test_fabric_limits():
+    a_c, direction = measures.fabric_anisotropy(np.full(10, 90.0))
+    assert a_c == pytest.approx(2.0) and direction == pytest.approx(90.0)
+    assert math.isnan(measures.fabric_anisotropy([])[0])
+
+
+# --------------------------------------------------------------------------
+# stresses, K and P(fn)
+# --------------------------------------------------------------------------
+
+def _walls(top=100.0, left=-30.0, right=34.0):
+    rows = [("bottom", 0.0, 0.0, -120.0), ("left", -0.1, left, 0.0),
+            ("right", 0.1, right, 0.0)]
+    if top is not None:
+        rows.append(("top", 0.5, 0.0, top))
+    return pd.DataFrame(rows, columns=["name", "position", "fx", "fy"])
+
+
+def test_k_from_wall_forces():
+    s = measures.wall_stresses(_walls(), width=0.2, height=0.5)
+    assert s["sigma_v"] == pytest.approx(100.0 / 0.2)
+    assert s["sigma_h"] == pytest.approx(32.0 / 0.5)
+    assert s["K"] == pytest.approx(64.0 / 500.0)
+
+
+def test_k_without_top_force_is_nan():
+    for walls in (_walls(top=0.0), _walls(top=None)):
+        s = measures.wall_stresses(walls, width=0.2, height=0.5)
+        assert s["sigma_v"] == 0.0 and math.isnan(s["K"])
+
+
+def test_k_theory():
+    assert measures.k_isotropic_theory(0.0) == 1.0
+    assert measures.k_isotropic_theory(0.4) == pytest.approx(0.8 / 1.2)
+    assert np.all(np.diff(measures.k_isotropic_theory(np.linspace(0, 1, 5))) < 0)
+
+
+def test_pfn_density_and_weak_fraction():
+    rng = np.random.default_rng(5)
+    fn = rng.exponential(3.0, 5000)
+    p = measures.pfn(fn)
+    assert np.sum(p["density"]) * p["bin_width"] == pytest.approx(1.0)
+    assert p["bin_centres"][0] == pytest.approx(p["bin_width"] / 2)
+    assert p["bin_centres"][-1] + p["bin_width"] / 2 > fn.max() / fn.mean()
+    # exponential: P(f < 0.2) = 1 - exp(-0.2)
+    assert measures.weak_contact_fraction(fn) == pytest.approx(1 - math.exp(-0.2), abs=0.02)
+    assert measures.weak_contact_fraction([1.0, 1.0, 0.1, 2.9]) == 0.25
+    assert math.isnan(measures.weak_contact_fraction([]))
+
+
+# --------------------------------------------------------------------------
+# analyze
+# --------------------------------------------------------------------------
+
+def test_analyze_run_folder(tmp_path):
+    run = tmp_path / "run"
+    exp = synthetic.write_run(run, b=0.05, mu=0.36, seed=2, deposited=True, **SMALL)
+    result = analyze.analyze_run(run)
+    raw = (run / "analysis.json").read_text()
+    data = json.loads(raw, parse_constant=lambda c: pytest.fail(f"non-JSON {c}"))
+    for key in analyze.ANALYSIS_KEYS + analyze.BINNED_KEYS:
+        assert key in data, key
+    assert data["volume_fraction"] == pytest.approx(exp["nu"])
+    assert data["K"] == pytest.approx(exp["K"])
+    assert data["sigma_v"] == pytest.approx(exp["sigma_v"])
+    assert data["n_particles"] == exp["n_particles"] == 100
+    assert data["b"] == 0.05 and data["mu"] == 0.36 and data["converged"] is True
+    assert len(data["fn_angular"]["theta_deg"]) == 60
+    assert data["n_contacts"] == len(pd.read_csv(run / "contacts.csv").query("kind == 'particle'"))
+    for name in analyze.RUN_FIGURES:
+        assert (run / "figures" / f"{name}.png").stat().st_size > 1000, name
+    # deposited state: no top-wall force -> K is NaN (null in the file)
+    dep = json.loads((run / "deposited" / "analysis.json").read_text())
+    assert dep["K"] is None and dep["sigma_v"] == 0.0
+    assert math.isnan(result["deposited"]["K"])
+    assert (run / "deposited" / "figures" / "history.png").exists()
+    assert not [p for p in run.rglob("*.tmp")]
+
+
+def test_angle_computed_from_normals(tmp_path):
+    kw = dict(b=0.15, mu=0.7, seed=3, **SMALL)
+    synthetic.write_run(tmp_path / "with", **kw)
+    synthetic.write_run(tmp_path / "without", angle_column=False, **kw)
+    assert "angle_deg" not in pd.read_csv(tmp_path / "without" / "contacts.csv").columns
+    a = analyze.analyze_run(tmp_path / "with", figures=False)
+    b = analyze.analyze_run(tmp_path / "without", figures=False)
+    for key in ("A", "fabric_anisotropy", "fabric_direction_deg"):
+        assert b[key] == pytest.approx(a[key], abs=1e-9)
+
+
+def test_cli_help_and_analyze(tmp_path):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    out = subprocess.run([sys.executable, "-m", "postproc", "--help"], cwd=ROOT,
+                         capture_output=True, text=True, env=env)
+    assert out.returncode == 0 and "aggregate" in out.stdout
+    synthetic.write_run(tmp_path / "r", **SMALL)
+    out = subprocess.run([sys.executable, "-m", "postproc", "analyze", str(tmp_path / "r"),
+                          "--no-figures"], cwd=ROOT, capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "r" / "analysis.json").exists()
+    assert not (tmp_path / "r" / "figures").exists()
+    out = subprocess.run([sys.executable, "-m", "postproc", "analyze", str(tmp_path / "nope")],
+                         cwd=ROOT, capture_output=True, text=True, env=env)
+    assert out.returncode == 2
+    assert out.stderr.startswith("postproc: error:") and "nope" in out.stderr
+
+
+# --------------------------------------------------------------------------
+# bad input
+# --------------------------------------------------------------------------
+
+def _error(run) -> str:
+    with pytest.raises(PostprocError) as info:
+        analyze.analyze_run(run, figures=False)
+    return str(info.value)
+
+
+def test_missing_file_named(tmp_path):
+    synthetic.write_run(tmp_path, **SMALL)
+    (tmp_path / "contacts.csv").unlink()
+    msg = _error(tmp_path)
+    assert "contacts.csv" in msg and "not found" in msg
+
+
+def test_missing_column_named(tmp_path):
+    synthetic.write_run(tmp_path, **SMALL)
+    c = pd.read_csv(tmp_path / "contacts.csv").drop(columns=["fn"])
+    c.to_csv(tmp_path / "contacts.csv", index=False)
+    msg = _error(tmp_path)
+    assert "contacts.csv" in msg and "fn" in msg
+
+
+def test_missing_angle_and_normal_named(tmp_path):
+    synthetic.write_run(tmp_path, **SMALL)
+    c = pd.read_csv(tmp_path / "contacts.csv").drop(columns=["angle_deg", "nx"])
+    c.to_csv(tmp_path / "contacts.csv", index=False)
+    assert "angle_deg" in _error(tmp_path)
+
+
+@pytest.mark.parametrize("mutate,words", [
+    (lambda d: (d / "particles.csv").write_text("id,x,y,radius\n1,0,0,abc\n"),
+     ["particles.csv", "radius", "abc"]),
+    (lambda d: (d / "walls.csv").write_text(""), ["walls.csv", "empty"]),
+    (lambda d: (d / "summary.json").write_text("{not json"), ["summary.json", "JSON"]),
+    (lambda d: (d / "summary.json").write_text('{"width": 1}'), ["summary.json", "height"]),
+    (lambda d: (d / "history.csv").write_text("time,phase\n0,x\n"),
+     ["history.csv", "volume_fraction"]),
+])
+def test_bad_files_named(tmp_path, mutate, words):
+    synthetic.write_run(tmp_path, **SMALL)
+    mutate(tmp_path)
+    msg = _error(tmp_path)
+    for w in words:
+        assert w in msg, (w, msg)
+
+
+def test_unknown_particle_in_contacts(tmp_path):
+    synthetic.write_run(tmp_path, **SMALL)
+    p = pd.read_csv(tmp_path / "particles.csv")
+    p.iloc[1:].to_csv(tmp_path / "particles.csv", index=False)
+    c = pd.read_csv(tmp_path / "contacts.csv")
+    if not ((c["kind"] == "particle") & c[["id1", "id2"]].isin([p["id"].iloc[0]]).any(axis=1)).any():
+        pytest.skip("first particle has no contact in this synthetic run")
+    assert "particles.csv" in _error(tmp_path)
+
+
+def test_cli_error_exit_code(tmp_path, capsys):
+    synthetic.write_run(tmp_path, **SMALL)
+    (tmp_path / "walls.csv").unlink()
+    assert main(["analyze", str(tmp_path), "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("postproc: error:") and "walls.csv" in err
+
+
+# --------------------------------------------------------------------------
+# aggregate
+# --------------------------------------------------------------------------
+
+def _sweep_outputs_exist(sweep):
+    assert (sweep / "summary.csv").exists() and (sweep / "comparison.md").exists()
+    for name in aggregate.SWEEP_FIGURES:
+        for fmt in ("png", "pdf"):
+            assert (sweep / "figures" / f"{name}.{fmt}").stat().st_size > 500, (name, fmt)
+
+
+def test_aggregate_sweep(tmp_path, capsys):
+    sweep = tmp_path / "sweep"
+    runs = synthetic.write_sweep(sweep, bs=(0.0, 0.05, 0.15), mus=(0.08, 0.36, 0.70),
+                                 extra_seeds={(0.36, 0.05): (1,), (0.08, 0.15): (1,)},
+                                 **SMALL)
+    synthetic.write_run(sweep / "mu0.36/b0.15/seed0/deposited", b=0.15, mu=0.36,
+                        top_force=False, **SMALL)
+    assert main(["aggregate", str(sweep), "--no-run-figures"]) == 0
+    _sweep_outputs_exist(sweep)
+    table = pd.read_csv(sweep / "summary.csv")
+    assert len(table) == len(runs) == 11
+    assert sorted(table["run"]) == sorted(runs)
+    for col in ("run", "b", "mu", "seed", "n", "volume_fraction", "coordination_number",
+                "coordination_number_all", "rattler_fraction", "K", "A", "A_stderr",
+                "fabric_anisotropy", "fabric_direction_deg", "weak_contact_fraction",
+                "converged"):
+        assert col in table.columns, col
+    row = table.set_index("run").loc["mu0.36/b0.15/seed0"]
+    assert row["K"] == pytest.approx(runs["mu0.36/b0.15/seed0"]["K"])
+    assert math.isfinite(row["deposited_volume_fraction"])
+    grouped = pd.read_csv(sweep / "summary_grouped.csv")
+    assert len(grouped) == 9 and grouped["n_runs"].max() == 2
+    md = (sweep / "comparison.md").read_text()
+    for text in ("0.83", "3.9", "1.391", "0.997", "0.989", "ν falls as b grows"):
+        assert text in md
+    assert "| ν falls as b grows | yes |" in md  # built into the synthetic model
+
+    # second pass reuses analysis.json; touching an input forces a recompute
+    target = sweep / "mu0.08/b0/seed0"
+    before = {p: (p / "analysis.json").stat().st_mtime_ns for p in (target, sweep / "mu0.7/b0/seed0")}
+    os.utime(target / "walls.csv", ns=(before[target] + 10**9,) * 2)
+    assert main(["aggregate", str(sweep), "--no-run-figures"]) == 0
+    assert (target / "analysis.json").stat().st_mtime_ns != before[target]
+    other = sweep / "mu0.7/b0/seed0"
+    assert (other / "analysis.json").stat().st_mtime_ns == before[other]
+    assert not [p for p in sweep.rglob("*.tmp")]
+
+
+@pytest.mark.parametrize("layout", ["one_run", "one_point_two_seeds", "one_mu"])
+def test_aggregate_degenerate(tmp_path, layout):
+    sweep = tmp_path / "s"
+    if layout == "one_run":
+        synthetic.write_run(sweep, b=0.05, mu=0.36, **SMALL)  # sweep dir is the run
+        analyze.analyze_run(sweep)
+        n = 1
+    elif layout == "one_point_two_seeds":
+        n = len(synthetic.write_sweep(sweep, bs=(0.1,), mus=(0.08,), seeds=(0, 1), **SMALL))
+    else:
+        n = len(synthetic.write_sweep(sweep, bs=(0.0, 0.1), mus=(0.5,), **SMALL))
+    res = aggregate.aggregate(sweep, run_figures=False)
+    assert res["n_runs"] == n
+    _sweep_outputs_exist(sweep)
+    assert len(pd.read_csv(sweep / "summary.csv")) == n
+    assert "n/a" in (sweep / "comparison.md").read_text()
+    if layout == "one_run":  # run and sweep figures share figures/ without clash
+        for name in analyze.RUN_FIGURES:
+            assert (sweep / "figures" / f"{name}.png").exists()
+
+
+def test_aggregate_with_run_figures(tmp_path):
+    synthetic.write_sweep(tmp_path, bs=(0.0,), mus=(0.36,), **SMALL)
+    aggregate.aggregate(tmp_path)
+    for name in analyze.RUN_FIGURES:
+        assert (tmp_path / "mu0.36/b0/seed0/figures" / f"{name}.png").exists()
+
+
+def test_aggregate_skips_bad_run(tmp_path, capsys):
+    synthetic.write_sweep(tmp_path, bs=(0.0, 0.1), mus=(0.36,), **SMALL)
+    (tmp_path / "mu0.36/b0.1/seed0/walls.csv").unlink()
+    res = aggregate.aggregate(tmp_path, run_figures=False)
+    assert res["n_runs"] == 1 and res["n_skipped"] == 1
+    table = pd.read_csv(tmp_path / "summary.csv", keep_default_na=False)
+    assert len(table) == 2
+    assert "walls.csv" in table.set_index("run").loc["mu0.36/b0.1/seed0", "error"]
+    assert "walls.csv" in capsys.readouterr().err
+    assert "Skipped runs" in (tmp_path / "comparison.md").read_text()
+    with pytest.raises(PostprocError, match="walls.csv"):
+        aggregate.aggregate(tmp_path, run_figures=False, strict=True)
+
+
+def test_aggregate_without_runs(tmp_path):
+    with pytest.raises(PostprocError, match="no run folder"):
+        aggregate.aggregate(tmp_path)
+    assert main(["aggregate", str(tmp_path / "missing")]) == 2
+
+
+def test_find_runs_ignores_deposited_and_figures(tmp_path):
+    synthetic.write_run(tmp_path / "a", deposited=True, **SMALL)
+    synthetic.write_run(tmp_path / "figures" / "x", **SMALL)
+    assert [p.name for p in aggregate.find_runs(tmp_path)] == ["a"]
+
+
+def test_fabric_pair_choice_falls_back_to_nearest():
+    runs = pd.DataFrame({"mu": [0.1, 0.1, 0.4, 0.4], "b": [0.0, 0.2, 0.0, 0.1]})
+    assert aggregate.choose_fabric_pairs(runs) == [(0.1, 0.0), (0.4, 0.0), (0.4, 0.1)]
+    assert aggregate.reference_mu(runs) == 0.4
+
+
+def test_trend_checks():
+    groups = pd.DataFrame({"mu": [0.08] * 3 + [0.36] * 3, "b": [0.0, 0.1, 0.2] * 2,
+                           "volume_fraction_mean": [0.83, 0.829, 0.828, 0.83, 0.81, 0.79],
+                           "coordination_number_mean": [3.9, 3.8, 3.7, 3.9, 3.5, 3.6],
+                           "K_mean": [0.8] * 6, "A_mean": [0.1, 0.2, 0.3] * 2})
+    result = {c: r for c, r, _ in aggregate.trends(groups, pd.DataFrame(
+        {"mu": [], "volume_fraction": [], "coordination_number": []}))}
+    assert result["ν falls as b grows"] == "yes"
+    assert result["Z falls as b grows"] == "yes"  # slope of a fit, not monotonicity
+    assert result["K falls as b grows"] == "no"
+    assert result["A grows with b"] == "yes"
+    assert result["effect of b small at μ=0.08, larger at higher μ"] == "yes"
+    assert result["ν against Z collapses onto one curve"].startswith("n/a")
+
+
+def test_k_a_fit_recovers_line():
+    A = np.linspace(0.05, 0.4, 8)
+    runs = pd.DataFrame({"A": A, "K": 0.997 - 1.391 * A})
+    alpha, beta, r2, _ = aggregate.k_a_fit(runs)
+    assert (alpha, beta, r2) == pytest.approx((1.391, 0.997, 1.0))
+
+
+def test_atomic_write_leaves_no_partial_file(tmp_path):
+    target = tmp_path / "x.json"
+    io.write_json(target, {"a": float("nan"), "b": np.float64(2.0), "c": np.arange(2)})
+    assert json.loads(target.read_text()) == {"a": None, "b": 2.0, "c": [0, 1]}
+
+    def boom(fh):
+        fh.write("partial")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        io.atomic_write(target, boom)
+    assert json.loads(target.read_text())["b"] == 2.0
+    assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
