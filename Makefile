@@ -1,0 +1,51 @@
+# rollpack: the 2-D DEM study of rolling friction in granular packing, on Debian's YADE.
+# Every target that runs YADE or the analysis depends on `setup`, so any of them works as
+# the very first command on a fresh Debian 12 machine.
+
+PY      := /usr/bin/python3
+DEBS    := yade python3-yade python3-numpy python3-scipy python3-pandas python3-matplotlib python3-pytest
+# the small default packing of `make run`
+B       ?= 0.05
+MU      ?= 0.36
+N       ?= 1000
+SEED    ?= 1
+OUT     ?= runs/demo
+DT      ?= 5e-7
+TABLE   ?= params/smoke.table
+SWEEP   ?= runs/$(basename $(notdir $(TABLE)))
+JOBS    ?= $(shell nproc)
+
+.PHONY: setup test test-quick run pack analyze sweep paper bench bench-quick clean help
+
+help:
+	@echo "make setup | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | bench | bench-quick"
+
+setup:
+	@missing=""; for p in $(DEBS); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "rollpack: installing from Debian:$$missing"; \
+	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing >/dev/null \
+	  || { echo "rollpack: could not install$$missing (need root or sudo)"; exit 1; }; \
+	fi
+	@$(PY) -c "import numpy, scipy, pandas, matplotlib, pytest" \
+	  || { echo "rollpack: $(PY) cannot import the analysis packages"; exit 1; }
+
+test: setup
+	$(PY) -m pytest -q
+
+run: setup
+	$(MAKE) --no-print-directory pack B=$(B) MU=$(MU) N=$(N) SEED=$(SEED) OUT=$(OUT) DT=$(DT)
+	$(PY) -m postproc analyze $(OUT)
+	@echo "rollpack: results in $(OUT)/ (summary.json, analysis.json, figures/)"
+
+pack: setup
+	$(PY) scripts/pack.py b=$(B) mu=$(MU) n=$(N) seed=$(SEED) dt=$(DT) out=$(OUT)
+
+analyze: setup
+	$(PY) -m postproc analyze $(OUT)
+
+clean:
+	rm -rf runs bench/work

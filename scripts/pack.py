@@ -1,0 +1,42 @@
+#!/usr/bin/python3
+"""One packing run of the study: placement, deposition, compression, export.
+
+    /usr/bin/python3 scripts/pack.py b=0.05 mu=0.36 n=1000 seed=1 out=runs/demo
+    yade -n -x scripts/pack.py          # with YADE_BATCH=table:line (yade-batch does this)
+
+Parameters and their defaults: scripts/rollpack/params.py (and the README).
+Exit codes: 0 done (or already done), 2 bad input or folder in use, 1 failure.
+"""
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [HERE, os.path.join(os.path.dirname(HERE), "yade-law")]
+
+from rollpack.params import ParameterError, check_output_folder, read  # noqa: E402
+
+
+def main(argv):
+    try:
+        p, source = read(argv)
+        out = check_output_folder(p["out"])
+        p["out"] = out
+    except ParameterError as e:
+        print(f"rollpack: error: {e}", file=sys.stderr, flush=True)
+        return 2
+    from rollpack.placement import PlacementError
+    from rollpack.protocol import log, main_run
+    from rollpack.runfolder import LockedError
+    log(f"parameters from {source}: b={p['b']} mu={p['mu']} n={p['n']} seed={p['seed']} dt={p['dt']} -> {out}")
+    try:
+        return main_run(p, out)
+    except (LockedError, PlacementError) as e:
+        print(f"rollpack: error: {e}", file=sys.stderr, flush=True)
+        return 2
+
+
+if __name__ == "__main__":
+    # under `yade -x`, sys.argv holds the script's own arguments after its name
+    code = main(sys.argv[1:])
+    sys.stdout.flush()
+    os._exit(code)  # YADE's atexit handlers can hang or print noise after a run

@@ -1,0 +1,95 @@
+"""Exported files of a run (the contract that post-processing reads).
+
+Every file is written to a temporary name in the same folder and renamed into
+place, so a reader never sees a truncated CSV or JSON. SI units throughout.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+import pandas as pd
+
+PARTICLE_COLUMNS = ["id", "x", "y", "radius", "mass", "angle", "vx", "vy", "omega"]
+CONTACT_COLUMNS = ["id1", "id2", "kind", "wall", "cx", "cy", "nx", "ny", "angle_deg", "overlap",
+                   "fn", "ft", "theta_r", "mr", "kr"]
+WALL_COLUMNS = ["name", "position", "fx", "fy"]
+HISTORY_COLUMNS = ["step", "time", "phase", "volume_fraction", "coordination_number", "sigma_v", "sigma_h",
+                   "kinetic_energy", "unbalanced_force", "top_y"]
+
+
+def atomic_write_text(path: str, text: str) -> None:
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def write_json(path: str, data: dict) -> None:
+    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, default=_jsonable) + "\n")
+
+
+def _jsonable(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"cannot write {type(o).__name__} to JSON")
+
+
+def write_csv(path: str, frame: pd.DataFrame) -> None:
+    atomic_write_text(path, frame.to_csv(index=False, float_format="%.17g"))
+
+
+def contacts_frame(contacts: list[dict]) -> pd.DataFrame:
+    """Contacts carrying force (fn > 0), with the normal's direction in [0, 180) deg."""
+    df = pd.DataFrame(contacts, columns=[c for c in CONTACT_COLUMNS if c != "angle_deg"])
+    df = df[df["fn"] > 0].copy()
+    df["angle_deg"] = np.mod(np.degrees(np.arctan2(df["ny"], df["nx"])), 180.0)
+    return df[CONTACT_COLUMNS].reset_index(drop=True)
+
+
+def write_state(folder: str, particles: dict, contacts: list[dict], wall_forces: dict, wall_positions: dict,
+                history: list[dict] | None = None, summary: dict | None = None, vtk: bool = False) -> None:
+    """Write particles.csv, contacts.csv, walls.csv (and history.csv, summary.json,
+    particles.vtk when given) into `folder`; summary.json goes last, so its
+    presence means the rest is complete."""
+    os.makedirs(folder, exist_ok=True)
+    write_csv(os.path.join(folder, "particles.csv"), pd.DataFrame(particles, columns=PARTICLE_COLUMNS))
+    write_csv(os.path.join(folder, "contacts.csv"), contacts_frame(contacts))
+    walls = pd.DataFrame([(n, wall_positions[n], *wall_forces[n]) for n in wall_forces], columns=WALL_COLUMNS)
+    write_csv(os.path.join(folder, "walls.csv"), walls)
+    if history is not None:
+        write_csv(os.path.join(folder, "history.csv"), pd.DataFrame(history, columns=HISTORY_COLUMNS))
+    if vtk:
+        write_vtk(os.path.join(folder, "particles.vtk"), particles)
+    if summary is not None:
+        write_json(os.path.join(folder, "summary.json"), summary)
+
+
+def write_vtk(path: str, p: dict) -> None:
+    """Legacy-VTK point cloud that ParaView opens: one vertex per disk with its
+    radius, velocity and angular velocity (draw with a Glyph filter scaled by radius)."""
+    n = len(p["id"])
+    lines = ["# vtk DataFile Version 3.0", "rollpack disks", "ASCII", "DATASET POLYDATA", f"POINTS {n} double"]
+    lines += [f"{x:.17g} {y:.17g} 0" for x, y in zip(p["x"], p["y"])]
+    lines += [f"VERTICES {n} {2 * n}"] + [f"1 {k}" for k in range(n)]
+    lines += [f"POINT_DATA {n}", "SCALARS radius double 1", "LOOKUP_TABLE default"]
+    lines += [f"{r:.17g}" for r in p["radius"]]
+    lines += ["SCALARS id int 1", "LOOKUP_TABLE default"] + [str(int(i)) for i in p["id"]]
+    lines += ["VECTORS velocity double"] + [f"{vx:.17g} {vy:.17g} 0" for vx, vy in zip(p["vx"], p["vy"])]
+    lines += ["SCALARS omega double 1", "LOOKUP_TABLE default"] + [f"{w:.17g}" for w in p["omega"]]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def stresses(wall_forces: dict, width: float, height: float) -> tuple[float, float]:
+    """sigma_v = top-wall force / width, sigma_h = mean side-wall force / height [N/m]."""
+    sv = abs(wall_forces["top"][1]) / width if "top" in wall_forces else 0.0
+    sh = 0.5 * (abs(wall_forces["left"][0]) + abs(wall_forces["right"][0])) / height if height > 0 else math.nan
+    return sv, sh

@@ -1,0 +1,189 @@
+"""The run's parameters: defaults (the study's values), parsing and validation.
+
+Every parameter is SI. A run reads them from a yade-batch table row (through
+YADE's readParamsFromTable, when YADE_BATCH is set) or from ``name=value``
+words on the command line; either way they pass through :func:`validate`
+before anything is simulated, and a bad value stops the run with a message
+that names it.
+"""
+from __future__ import annotations
+
+import ast
+import math
+import os
+
+#: study size: 19,186 disks in a 200 mm x 160 mm box
+STUDY_N = 19186
+STUDY_WIDTH = 0.200
+STUDY_HEIGHT = 0.160
+
+DEFAULTS = dict(
+    b=0.0,                 # rolling friction coefficient: contact diameter a = b*d_min, 0 <= b <= 1
+    mu=0.36,               # Coulomb friction coefficient between particles
+    n=STUDY_N,             # number of disks
+    seed=1,                # seed of the placement (the only random input)
+    dt=5e-7,               # time step [s]
+    sigma_v=1.0e5,         # vertical stress held by the top wall [N/m]
+    damping=0.2,           # local non-viscous damping coefficient (spares gravity)
+    gravity=9.81,          # [m/s**2], along -y
+    kn=4.0e7,              # normal spring [N/m]
+    ks=1.0e7,              # tangential spring [N/m]
+    areal_density=2400.0,  # [kg/m**2]
+    d_min=0.474e-3,        # smallest diameter [m]
+    d_max=1.423e-3,        # largest diameter [m]
+    out="runs/default",    # run folder
+    checkpoint_interval=300.0,  # wall-clock seconds between checkpoints
+    progress_interval=5.0,      # wall-clock seconds between progress lines
+    sample_interval=2.0e-3,     # simulated seconds between history samples
+    steady_window=0.04,         # trailing window of simulated time for the steady test [s]
+    nu_tol=1.0e-3,              # max change of volume fraction over the window
+    z_tol=0.02,                 # max change of coordination number over the window
+    ke_tol=1.0e-4,              # kinetic energy per disk / (m_mean*g*d_mean) below this
+    sigma_tol=0.01,             # top-wall stress within this fraction of sigma_v
+    max_phase_time=5.0,         # simulated seconds after which a phase gives up (converged = false)
+    servo_speed=0.05,           # fastest speed of the top-wall servo [m/s]
+    rolling_mode="exact",       # "exact" (every step) or "periodic" (opt-in, see rolling_period)
+    rolling_period=1,           # steps between kr passes in "periodic" mode
+    verlet_dist=-0.5,           # collider Verlet distance (negative: fraction of the smallest radius)
+)
+
+#: human notes used in error messages
+DESCRIPTIONS = {k: k for k in DEFAULTS}
+
+
+class ParameterError(ValueError):
+    """A parameter is unknown or has an invalid value; the message names it."""
+
+
+def box_size(n: int) -> tuple[float, float]:
+    """Box width and height [m] for n disks: the study's 200 x 160 mm scaled by
+    sqrt(n/19186), so the initial filling is the same at every size."""
+    s = math.sqrt(n / STUDY_N)
+    return STUDY_WIDTH * s, STUDY_HEIGHT * s
+
+
+def stability_limit(p: dict) -> float:
+    """Largest stable time step [s] for the smallest disk: min(sqrt(m/kn),
+    sqrt(I/kr)). Half the single-spring limit 2*sqrt(m/k), which leaves room for
+    the several springs acting on a disk at once."""
+    r = 0.5 * p["d_min"]
+    m = p["areal_density"] * math.pi * r * r
+    limit = math.sqrt(m / p["kn"])
+    kr = p["kn"] * (p["b"] * 2 * r) ** 2
+    if kr > 0:
+        limit = min(limit, math.sqrt(0.5 * m * r * r / kr))
+    return limit
+
+
+def parse_words(words: list[str]) -> dict:
+    """``name=value`` words into a dict; values are Python literals or bare strings."""
+    out = {}
+    for w in words:
+        if "=" not in w:
+            raise ParameterError(f"argument {w!r} is not of the form name=value")
+        k, v = w.split("=", 1)
+        k = k.strip()
+        try:
+            out[k] = ast.literal_eval(v)
+        except (ValueError, SyntaxError):
+            out[k] = v
+    return out
+
+
+_NUMERIC = [k for k, v in DEFAULTS.items() if isinstance(v, (int, float)) and not isinstance(v, bool)]
+
+
+def validate(given: dict) -> dict:
+    """Merge `given` over the defaults and check every value; raises
+    ParameterError naming the first problem found."""
+    unknown = sorted(set(given) - set(DEFAULTS))
+    if unknown:
+        raise ParameterError(f"unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(DEFAULTS))}")
+    p = dict(DEFAULTS)
+    p.update(given)
+    for k in _NUMERIC:
+        v = p[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ParameterError(f"parameter {k} must be a finite number, got {v!r}")
+    for k in ("n", "seed", "rolling_period"):
+        v = p[k]
+        if isinstance(v, float) and not v.is_integer():
+            raise ParameterError(f"parameter {k} must be an integer, got {v!r}")
+        p[k] = int(v)
+    checks = [
+        ("b", 0 <= p["b"] <= 1, "must lie in [0, 1]"),
+        ("mu", p["mu"] >= 0, "must be >= 0"),
+        ("n", p["n"] > 0, "must be a positive integer (number of disks)"),
+        ("seed", p["seed"] >= 0, "must be >= 0"),
+        ("dt", p["dt"] > 0, "must be > 0"),
+        ("sigma_v", p["sigma_v"] > 0, "must be > 0"),
+        ("damping", 0 <= p["damping"] < 1, "must lie in [0, 1)"),
+        ("gravity", p["gravity"] >= 0, "must be >= 0"),
+        ("kn", p["kn"] > 0, "must be > 0"), ("ks", p["ks"] > 0, "must be > 0"),
+        ("areal_density", p["areal_density"] > 0, "must be > 0"),
+        ("d_min", p["d_min"] > 0, "must be > 0"),
+        ("d_max", p["d_max"] >= p["d_min"], "must be >= d_min"),
+        ("checkpoint_interval", p["checkpoint_interval"] > 0, "must be > 0"),
+        ("progress_interval", p["progress_interval"] > 0, "must be > 0"),
+        ("sample_interval", p["sample_interval"] > 0, "must be > 0"),
+        ("steady_window", p["steady_window"] >= 2 * p["sample_interval"], "must span at least two samples"),
+        ("nu_tol", p["nu_tol"] > 0, "must be > 0"), ("z_tol", p["z_tol"] > 0, "must be > 0"),
+        ("ke_tol", p["ke_tol"] > 0, "must be > 0"), ("sigma_tol", p["sigma_tol"] > 0, "must be > 0"),
+        ("max_phase_time", p["max_phase_time"] > p["steady_window"], "must exceed steady_window"),
+        ("servo_speed", p["servo_speed"] > 0, "must be > 0"),
+        ("rolling_mode", p["rolling_mode"] in ("exact", "periodic"), "must be 'exact' or 'periodic'"),
+        ("rolling_period", p["rolling_period"] >= 1, "must be >= 1"),
+    ]
+    for name, ok, why in checks:
+        if not ok:
+            raise ParameterError(f"parameter {name}={p[name]!r} {why}")
+    limit = stability_limit(p)
+    if p["dt"] > limit:
+        raise ParameterError(f"parameter dt={p['dt']!r} is above the stability limit {limit:.3g} s of the "
+                             f"smallest disk (d_min={p['d_min']}); use dt <= {limit:.3g}")
+    if not isinstance(p["out"], str) or not p["out"]:
+        raise ParameterError(f"parameter out must be a folder name, got {p['out']!r}")
+    width, height = box_size(p["n"])
+    # random sequential addition of disks jams near 55 % filling; refuse before trying
+    area = p["n"] * math.pi * (p["d_min"] ** 2 + p["d_min"] * p["d_max"] + p["d_max"] ** 2) / 12
+    if area > 0.5 * width * height:
+        raise ParameterError(f"the box ({width:.4g} x {height:.4g} m) cannot take n={p['n']} disks of "
+                             f"diameter {p['d_min']}-{p['d_max']} m by random placement "
+                             f"(filling {area / (width * height):.0%} > 50 %): reduce d_max or n")
+    return p
+
+
+def check_output_folder(out: str) -> str:
+    """Create the run folder and prove it is writable; returns its absolute path."""
+    path = os.path.abspath(out)
+    try:
+        os.makedirs(path, exist_ok=True)
+        probe = os.path.join(path, ".write-test")
+        with open(probe, "w") as f:
+            f.write("ok")
+        os.remove(probe)
+    except OSError as e:
+        raise ParameterError(f"output folder {out!r} cannot be written: {e.strerror or e}") from None
+    return path
+
+
+def read(argv: list[str]) -> tuple[dict, str]:
+    """The run's parameters from the yade-batch table row named by YADE_BATCH, or
+    else from name=value words; returns (validated params, where they came from)."""
+    batch = os.environ.get("YADE_BATCH", "")
+    if batch:
+        from rollpack_law import import_yade
+        yade = import_yade()
+        from yade import utils
+        import yade.params
+        try:
+            utils.readParamsFromTable(noTableOk=False, unknownOk=False, **DEFAULTS)
+        except NameError as e:
+            raise ParameterError(f"table {batch}: {e}") from None
+        except Exception as e:  # YADE's reader raises bare errors on malformed rows
+            raise ParameterError(f"table {batch} could not be read: {e}") from None
+        table = yade.params.table
+        given = {k: getattr(table, k) for k in DEFAULTS if hasattr(table, k)}
+        given.update(parse_words(argv))
+        return validate(given), f"table {batch}"
+    return validate(parse_words(argv)), "command line"

@@ -1,0 +1,102 @@
+"""A run's folder: its lock, its provenance, its checkpoint.
+
+* ``.lock``: held with flock() for the life of the run, so a second run on the
+  same folder refuses at once, and a crashed run (whose lock the kernel drops)
+  never leaves it stuck.
+* ``checkpoint/``: ``scene-<iter>.yade.gz`` (YADE's own save) and ``state.json``
+  (the protocol's position and history), written in that order, each
+  atomically; state.json names the scene it goes with, so a crash between the
+  two writes leaves the previous, consistent pair in force.
+* ``summary.json`` is written last of all: its ``finished`` key marks a run done.
+"""
+from __future__ import annotations
+
+import fcntl
+import glob
+import json
+import os
+import socket
+import subprocess
+import sys
+
+from .export import write_json
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+class LockedError(RuntimeError):
+    """Another live run holds the folder."""
+
+
+class RunFolder:
+    def __init__(self, path: str):
+        self.path = path
+        self.ckpt = os.path.join(path, "checkpoint")
+        self._lock = None
+
+    # -- lock -------------------------------------------------------------------
+
+    def lock(self) -> None:
+        f = open(os.path.join(self.path, ".lock"), "a+")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            holder = f.read().strip() or "another process"
+            f.close()
+            raise LockedError(f"run folder {self.path} is in use by {holder}; wait for it to finish "
+                              f"or stop it before starting another run here") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
+        f.flush()
+        self._lock = f
+
+    # -- state ------------------------------------------------------------------
+
+    def summary(self) -> dict | None:
+        try:
+            with open(os.path.join(self.path, "summary.json")) as f:
+                return json.load(f)
+        except (OSError, ValueError):
+            return None
+
+    def is_finished(self) -> bool:
+        s = self.summary()
+        return bool(s and s.get("finished"))
+
+    def load_checkpoint(self) -> tuple[dict, str] | None:
+        """(protocol state, scene path) of the last complete checkpoint, or None."""
+        try:
+            with open(os.path.join(self.ckpt, "state.json")) as f:
+                state = json.load(f)
+        except (OSError, ValueError):
+            return None
+        scene = os.path.join(self.ckpt, state["scene"])
+        return (state, scene) if os.path.exists(scene) else None
+
+    def save_checkpoint(self, engine, state: dict) -> None:
+        os.makedirs(self.ckpt, exist_ok=True)
+        name = f"scene-{engine.iter:012d}.yade.gz"
+        engine.save(os.path.join(self.ckpt, name))
+        write_json(os.path.join(self.ckpt, "state.json"), dict(state, scene=name))
+        for old in glob.glob(os.path.join(self.ckpt, "scene-*.yade.gz")):
+            if os.path.basename(old) != name:
+                os.remove(old)
+
+
+def provenance() -> dict:
+    """YADE version, rollpack's git revision and the command that made the run."""
+    try:
+        rev = subprocess.run(["git", "-C", ROOT, "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=10).stdout.strip() or "unknown"
+        dirty = subprocess.run(["git", "-C", ROOT, "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        if dirty and rev != "unknown":
+            rev += "+modified"
+    except (OSError, subprocess.SubprocessError):
+        rev = "unknown"
+    import yade.config
+    return dict(yade_version=str(yade.config.version), rollpack_revision=rev,
+                command=" ".join([sys.executable] + sys.argv), yade_batch=os.environ.get("YADE_BATCH", ""),
+                omp_threads=os.environ.get("OMP_NUM_THREADS", ""), host=socket.gethostname())

@@ -1,0 +1,58 @@
+"""Small packing runs shared by the scenario and reliability tests.
+
+Each run is the real script (scripts/pack.py) in a subprocess, as a user runs
+it, at small N and dt = 1e-6 s (3.3x below the stability limit 3.26e-6 s of
+the smallest disk). Runs are cached per test session under one temporary
+folder and started two at a time (the machine has two cores).
+"""
+import json
+import os
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PY = "/usr/bin/python3"
+PACK = os.path.join(ROOT, "scripts", "pack.py")
+
+#: the small test packing: 150 disks, rolling resistance on, dt 1e-6 s
+SMALL = dict(n=150, b=0.1, mu=0.36, seed=3, dt=1e-6, progress_interval=30)
+
+
+def words(params: dict) -> list:
+    return [f"{k}={v}" for k, v in params.items()]
+
+
+def start(out: str, env=None, **params) -> subprocess.Popen:
+    p = dict(SMALL, **params)
+    p["out"] = out
+    log = open(out + ".log", "w")
+    e = dict(os.environ, OMP_NUM_THREADS="1")
+    e.update(env or {})
+    return subprocess.Popen([PY, PACK, *words(p)], stdout=log, stderr=subprocess.STDOUT, env=e, cwd=ROOT)
+
+
+def run(out: str, **params) -> subprocess.CompletedProcess:
+    p = dict(SMALL, **params)
+    p["out"] = out
+    return subprocess.run([PY, PACK, *words(p)], capture_output=True, text=True, cwd=ROOT,
+                          env=dict(os.environ, OMP_NUM_THREADS="1"), timeout=1800)
+
+
+def wait_all(procs: dict) -> dict:
+    """Wait for {name: Popen}; return {name: returncode}."""
+    return {k: p.wait(timeout=1800) for k, p in procs.items()}
+
+
+def summary(folder: str) -> dict:
+    with open(os.path.join(folder, "summary.json")) as f:
+        return json.load(f)
+
+
+def wait_for(predicate, timeout: float, poll: float = 0.2) -> bool:
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if predicate():
+            return True
+        time.sleep(poll)
+    return False
