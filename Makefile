@@ -15,7 +15,7 @@ TABLE   ?= params/smoke.table
 SWEEP   ?= runs/$(basename $(notdir $(TABLE)))
 JOBS    ?= $(shell nproc)
 
-.PHONY: setup test test-quick run pack analyze sweep paper bench bench-quick clean help
+.PHONY: setup test run pack analyze sweep sweep-slurm paper bench bench-quick clean help
 
 help:
 	@echo "make setup | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | bench | bench-quick"
@@ -46,6 +46,20 @@ pack: setup
 
 analyze: setup
 	$(PY) -m postproc analyze $(OUT)
+
+# a yade-batch table as a sweep: finished rows are skipped, interrupted ones resume
+sweep: setup
+	$(PY) scripts/sweep.py $(TABLE) $(SWEEP) --jobs $(JOBS)
+
+# the same table on SLURM: one array task per row, then an aggregation job after the array
+PARTITION ?=
+TIME      ?= 24:00:00
+MEM       ?= 2G
+sweep-slurm: setup
+	$(PY) scripts/slurm_sweep.py $(TABLE) $(SWEEP) $(if $(PARTITION),--partition $(PARTITION)) --time $(TIME) --mem $(MEM)
+
+paper: setup
+	$(PY) scripts/sweep.py params/paper.table runs/paper --jobs $(JOBS)
 
 clean:
 	rm -rf runs bench/work

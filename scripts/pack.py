@@ -10,7 +10,9 @@ Exit codes: 0 done (or already done), 2 bad input or folder in use, 1 failure.
 import os
 import sys
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+# under `yade -x` the script is exec'd in YADE's globals, where __file__ is YADE's own
+_me = globals().get("__file__", "")
+HERE = os.path.dirname(os.path.abspath(_me if os.path.basename(_me) == "pack.py" else sys.argv[0]))
 sys.path[:0] = [HERE, os.path.join(os.path.dirname(HERE), "yade-law")]
 
 from rollpack.params import ParameterError, check_output_folder, read  # noqa: E402

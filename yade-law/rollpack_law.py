@@ -265,14 +265,16 @@ class DiskLaw:
         radius = self.radius
         kr_of = self.model.kr
         walls = self.wall_ids
+        # one comprehension over the real contacts is the cheapest full pass found
+        # (bench/); only the few new ones reach the body of the loop below
+        fresh = [i for i in self.O.interactions.all(True) if i.iterMadeReal > it_min]
         n = 0
-        for i in self.O.interactions:
-            if i.iterMadeReal > it_min:
-                id1, id2 = i.id1, i.id2
-                if id1 in walls or id2 in walls:
-                    continue
-                i.phys.kr = kr_of(radius[id1], radius[id2])
-                n += 1
+        for i in fresh:
+            id1, id2 = i.id1, i.id2
+            if id1 in walls or id2 in walls:
+                continue
+            i.phys.kr = kr_of(radius[id1], radius[id2])
+            n += 1
         # the pass runs after the InteractionLoop, so no contact of this step is left
         self._checked_iter = self.O.iter
         self.n_assigned += n

@@ -14,6 +14,8 @@ import numpy as np
 
 import rollpack_law as law
 
+from .faults import maybe_die
+
 WALL_AXES = {"bottom": 1, "left": 0, "right": 0, "top": 1}
 
 #: the engine whose top-wall servo is running (PyRunner commands are strings)
@@ -188,6 +190,7 @@ class YadeEngine:
         """Save the whole scene to `path` atomically (temporary file, then rename)."""
         tmp = path + ".tmp" + os.path.splitext(path)[1]
         self.O.save(tmp)
+        maybe_die("scene")
         os.replace(tmp, path)
 
     @classmethod

@@ -12,6 +12,8 @@ import os
 import numpy as np
 import pandas as pd
 
+from .faults import maybe_die
+
 PARTICLE_COLUMNS = ["id", "x", "y", "radius", "mass", "angle", "vx", "vy", "omega"]
 CONTACT_COLUMNS = ["id1", "id2", "kind", "wall", "cx", "cy", "nx", "ny", "angle_deg", "overlap",
                    "fn", "ft", "theta_r", "mr", "kr"]
@@ -26,6 +28,7 @@ def atomic_write_text(path: str, text: str) -> None:
         f.write(text)
         f.flush()
         os.fsync(f.fileno())
+    maybe_die(os.path.basename(path))
     os.replace(tmp, path)
 
 

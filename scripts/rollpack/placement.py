@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .faults import maybe_die
+
 
 class PlacementError(RuntimeError):
     """The box cannot take the requested disks."""
@@ -30,6 +32,8 @@ def place_disks(n: int, width: float, height: float, d_min: float, d_max: float,
     xs, ys = np.empty(n), np.empty(n)
     x_l, y_l = xs.tolist(), ys.tolist()  # plain floats make the inner test cheap
     for k in range(n):
+        if k == n // 2:
+            maybe_die("placement")
         r = float(radii[k])
         if 2 * r > min(width, height):
             raise PlacementError(f"disk {k} (diameter {2 * r:.4g} m) is larger than the box")

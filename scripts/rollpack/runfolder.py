@@ -51,6 +51,9 @@ class RunFolder:
         f.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
         f.flush()
         self._lock = f
+        # temporary files of a run that was killed mid-write: never renamed, never read
+        for stale in glob.glob(os.path.join(self.path, "*.tmp*")) + glob.glob(os.path.join(self.path, "*", "*.tmp*")):
+            os.remove(stale)
 
     # -- state ------------------------------------------------------------------
 
@@ -80,7 +83,7 @@ class RunFolder:
         name = f"scene-{engine.iter:012d}.yade.gz"
         engine.save(os.path.join(self.ckpt, name))
         write_json(os.path.join(self.ckpt, "state.json"), dict(state, scene=name))
-        for old in glob.glob(os.path.join(self.ckpt, "scene-*.yade.gz")):
+        for old in glob.glob(os.path.join(self.ckpt, "scene-*")):
             if os.path.basename(old) != name:
                 os.remove(old)
 
