@@ -60,22 +60,19 @@ mode, scene, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
 model = law.ContactModel.study(b=0.05, mu=0.36)
 eng = YadeEngine.load(scene, model, dt=1e-6, gravity=9.81, damping=0.2, rolling_mode="exact")
 O = eng.O
-if mode != "exact":
-    # rebuild the engines with the variant's law; the packing stays the same
-    eng.law.mode = mode
-    for e in list(O.engines):
-        pass
-    newton = eng.newton
-    O.engines = eng.law.engines(gravity=(0, -9.81, 0), damping=0.2)
-    for b in O.bodies:
-        m = b.material
-        if hasattr(m, "alphaKr"):
-            m.alphaKr = 2.0
-            m.momentRotationLaw = mode == "stock"
-    # contacts keep their physics; make the variant's rule hold for all of them
-    for i in O.interactions.all(True):
-        if hasattr(i.phys, "kr"):
-            i.phys.momentRotationLaw = mode == "stock"
+# the same engines for every variant (no servo: the top wall is held still), the law's own rule
+eng.law.mode = mode
+O.engines = eng.law.engines(gravity=(0, -9.81, 0), damping=0.2)
+for w in eng.walls.values():
+    O.bodies[w].state.vel = (0, 0, 0)
+for b in O.bodies:
+    m = b.material
+    if hasattr(m, "alphaKr"):
+        m.alphaKr = 2.0 if mode == "stock" else 0.0
+        m.momentRotationLaw = mode != "none"
+for i in O.interactions.all(True):
+    if hasattr(i.phys, "kr"):
+        i.phys.momentRotationLaw = mode != "none"
 O.run(200, True)
 O.timingEnabled = True
 t0 = time.time()

@@ -153,7 +153,7 @@ def test_killed_runs_resume_to_a_complete_converged_result(tmp_path, packed):
     # killed while the disks were still moving, the resumed run is the same packing
     # process but not the same packing: YADE's save/load reorders the force sums,
     # and the difference at roundoff grows in a dynamic phase as a new seed would
-    # (README: the seed-to-seed spread of nu at 150 disks is about 0.005)
+    # (README: over 5 seeds at 150 disks nu spreads from 0.730 to 0.781, std 0.021)
     base = runs.summary(packed["base"])
     assert abs(s["volume_fraction"] - base["volume_fraction"]) < 0.03
     assert s["sigma_v"] == pytest.approx(1e5, rel=0.01)

@@ -150,32 +150,29 @@ class ContactModel:
 #: per-step hook finds its law object here.
 ACTIVE: "DiskLaw | None" = None
 
-#: rolling-stiffness modes: "exact" (every step, the default), "periodic" (opt-in,
-#: every `period` steps: young contacts act with kr = 0 for up to period-1 steps),
-#: "stock" (YADE's own alphaKr-based kr, for benchmarks), "none" (no moments).
-MODES = ("exact", "periodic", "stock", "none")
+#: rolling-stiffness modes: "exact" (the study's law; every run uses it), and two
+#: that are NOT the study's law, kept only as the benchmarks' references:
+#: "stock" (YADE's own alphaKr-based kr, no Python pass), "none" (no moments).
+MODES = ("exact", "stock", "none")
 
 
 class DiskLaw:
     """Binds a :class:`ContactModel` to YADE's Omega.
 
     Attributes: ``model`` (the ContactModel), ``mode`` (one of MODES),
-    ``period`` (steps between stiffness passes in "periodic" mode),
-    ``wall_ids`` (set of wall body ids), ``radius`` (dict id -> r [m]).
+    ``wall_ids`` (set of wall body ids), ``radius`` (dict id -> r [m]),
+    ``n_assigned`` (contacts given their exact kr so far).
     """
 
-    def __init__(self, model: ContactModel, mode: str = "exact", period: int = 1, O=None):
+    def __init__(self, model: ContactModel, mode: str = "exact", O=None):
         global ACTIVE
         if mode not in MODES:
             raise ValueError(f"unknown rolling-stiffness mode {mode!r}; choose one of {MODES}")
-        if int(period) < 1:
-            raise ValueError("period must be a positive integer")
         yade = import_yade()
         self.y = yade
         self.O = O if O is not None else yade.Omega()
         self.model = model
         self.mode = mode
-        self.period = int(period) if mode == "periodic" else 1
         self.radius: dict[int, float] = {}
         self.wall_ids: set[int] = set()
         self._wall_material = None
@@ -242,7 +239,7 @@ class DiskLaw:
         if self.mode in ("stock", "none"):
             return None
         return self.y.PyRunner(command="__import__('rollpack_law').ACTIVE.assign_rolling_stiffness()",
-                               iterPeriod=self.period, initRun=True, label="rollingStiffness")
+                               iterPeriod=1, initRun=True, label="rollingStiffness")
 
     def engines(self, gravity=(0.0, -9.81, 0.0), damping: float = 0.2, verlet_dist: float = -0.5, extra=()):
         """The full engine list: reset, collide, interact, `extra`, integrate, kr pass.

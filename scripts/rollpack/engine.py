@@ -26,13 +26,13 @@ class YadeEngine:
     """A 2-D disk assembly in YADE with the study's contact law."""
 
     def __init__(self, model: "law.ContactModel", dt: float, gravity: float, damping: float,
-                 rolling_mode: str = "exact", rolling_period: int = 1, verlet_dist: float = -0.5, _loading=False):
+                 rolling_mode: str = "exact", verlet_dist: float = -0.5, _loading=False):
         self.yade = law.import_yade()
         from yade import Omega
         self.O = Omega()
         if not _loading:
             self.O.reset()
-        self.law = law.DiskLaw(model, mode=rolling_mode, period=rolling_period, O=self.O)
+        self.law = law.DiskLaw(model, mode=rolling_mode, O=self.O)
         self.dt, self.gravity, self.damping, self.verlet_dist = dt, gravity, damping, verlet_dist
         self.walls: dict[str, int] = {}
         self.disk_ids: np.ndarray = np.empty(0, dtype=int)
@@ -195,8 +195,8 @@ class YadeEngine:
 
     @classmethod
     def load(cls, path: str, model: "law.ContactModel", dt, gravity, damping, rolling_mode="exact",
-             rolling_period=1, verlet_dist=-0.5) -> "YadeEngine":
-        eng = cls(model, dt, gravity, damping, rolling_mode, rolling_period, verlet_dist, _loading=True)
+             verlet_dist=-0.5) -> "YadeEngine":
+        eng = cls(model, dt, gravity, damping, rolling_mode, verlet_dist, _loading=True)
         eng.O.load(path)
         eng.law.rebind()
         eng.walls = {k: int(v) for k, v in (kv.split(":") for kv in eng.O.tags["rollpack_walls"].split(","))}

@@ -42,8 +42,6 @@ DEFAULTS = dict(
     sigma_tol=0.01,             # top-wall stress within this fraction of sigma_v
     max_phase_time=5.0,         # simulated seconds after which a phase gives up (converged = false)
     servo_speed=0.05,           # fastest speed of the top-wall servo [m/s]
-    rolling_mode="exact",       # "exact" (every step) or "periodic" (opt-in, see rolling_period)
-    rolling_period=1,           # steps between kr passes in "periodic" mode
     verlet_dist=-0.5,           # collider Verlet distance (negative: fraction of the smallest radius)
 )
 
@@ -105,7 +103,7 @@ def validate(given: dict) -> dict:
         v = p[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ParameterError(f"parameter {k} must be a finite number, got {v!r}")
-    for k in ("n", "seed", "rolling_period"):
+    for k in ("n", "seed"):
         v = p[k]
         if isinstance(v, float) and not v.is_integer():
             raise ParameterError(f"parameter {k} must be an integer, got {v!r}")
@@ -131,8 +129,6 @@ def validate(given: dict) -> dict:
         ("ke_tol", p["ke_tol"] > 0, "must be > 0"), ("sigma_tol", p["sigma_tol"] > 0, "must be > 0"),
         ("max_phase_time", p["max_phase_time"] > p["steady_window"], "must exceed steady_window"),
         ("servo_speed", p["servo_speed"] > 0, "must be > 0"),
-        ("rolling_mode", p["rolling_mode"] in ("exact", "periodic"), "must be 'exact' or 'periodic'"),
-        ("rolling_period", p["rolling_period"] >= 1, "must be >= 1"),
     ]
     for name, ok, why in checks:
         if not ok:

@@ -69,8 +69,7 @@ class Protocol:
 
     def _engine_args(self):
         p = self.p
-        return dict(dt=p["dt"], gravity=p["gravity"], damping=p["damping"], rolling_mode=p["rolling_mode"],
-                    rolling_period=p["rolling_period"], verlet_dist=p["verlet_dist"])
+        return dict(dt=p["dt"], gravity=p["gravity"], damping=p["damping"], verlet_dist=p["verlet_dist"])
 
     def place(self) -> None:
         p = self.p
