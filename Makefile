@@ -61,5 +61,12 @@ sweep-slurm: setup
 paper: setup
 	$(PY) scripts/sweep.py params/paper.table runs/paper --jobs $(JOBS)
 
+# benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv)
+bench: setup
+	$(PY) bench/bench.py
+
+bench-quick: setup
+	$(PY) bench/bench.py --quick
+
 clean:
 	rm -rf runs bench/work

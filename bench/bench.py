@@ -93,6 +93,16 @@ def step_rate(mode: str, scene: str, steps: int, threads: int = 1) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+def two_jobs_rate(scene: str, steps: int) -> float:
+    """Aggregate steps/s of two one-thread jobs running at once on the same packing."""
+    code = STEP_SCRIPT.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    procs = [subprocess.Popen([PY, "-c", code, "exact", scene, str(steps)], stdout=subprocess.PIPE, text=True,
+                              env=env) for _ in range(2)]
+    outs = [json.loads(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
+    return sum(o["steps"] / o["wall"] for o in outs)
+
+
 def machine() -> str:
     load = os.getloadavg()
     return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average "
@@ -102,11 +112,11 @@ def machine() -> str:
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="n = 1000 only, fewer steps")
+    ap.add_argument("--quick", action="store_true", help="n = 500 only, fewer steps")
     ap.add_argument("--sizes", default=None)
     ap.add_argument("--reps", type=int, default=3)
     a = ap.parse_args()
-    sizes = [int(s) for s in (a.sizes or ("1000" if a.quick else "1000,5000")).split(",")]
+    sizes = [int(s) for s in (a.sizes or ("500" if a.quick else "1000,2000")).split(",")]
     steps = 1000 if a.quick else 3000
     os.makedirs(WORK, exist_ok=True)
     rows, md = [], ["# rollpack benchmarks", "", f"Machine: {machine()}.", "",
@@ -115,6 +125,7 @@ def main():
     md += ["## 1. The law's cost (steps per second on a settled packing)", "",
            "| N | contacts | (a) exact kr | (b) stock rolling | (c) no moments | (a)/(b) | (b)/(c) | kr pass share of (a) |",
            "|---|---|---|---|---|---|---|---|"]
+    md_threads = []
     for n in sizes:
         folder = packing(n, 1e-6)
         scene = os.path.join(folder, "checkpoint")
@@ -132,33 +143,45 @@ def main():
         for m in res:
             rows.append(dict(section="law", n=n, variant=m, steps_per_s=rate[m], contacts=contacts))
         # threads, on the same packing
-        thr = {t: [] for t in (1, 2)}
+        thr = {t: [] for t in (1, 2, "2x1")}
         for _ in range(a.reps):
-            for t in thr:
+            for t in (1, 2):
                 r = step_rate("exact", scene, steps, threads=t)
                 thr[t].append(r["steps"] / r["wall"])
+            thr["2x1"].append(two_jobs_rate(scene, steps))
         rows.append(dict(section="threads", n=n, variant="j1", steps_per_s=statistics.median(thr[1])))
         rows.append(dict(section="threads", n=n, variant="j2", steps_per_s=statistics.median(thr[2])))
-        res["threads"] = {t: statistics.median(v) for t, v in thr.items()}
-        rows[-1]["ratio_j2_over_j1"] = res["threads"][2] / res["threads"][1]
-        md_threads = md_threads if "md_threads" in dir() else []
-        md_threads.append(f"| {n} | {res['threads'][1]:.0f} | {res['threads'][2]:.0f} | "
-                          f"{res['threads'][2] / res['threads'][1]:.2f} |")
+        j1, j2, jj = (statistics.median(thr[k]) for k in (1, 2, "2x1"))
+        rows.append(dict(section="threads", n=n, variant="two_j1_jobs_total", steps_per_s=jj))
+        md_threads.append(f"| {n} | {j1:.0f} | {j2:.0f} | {j2 / j1:.2f} | {jj:.0f} | {jj / j2:.2f} |")
     md += ["", "(a) is what every rollpack run uses. (a)/(b) is the price of the exact per-contact rolling "
            "stiffness: without a compiled plugin it is a Python pass over the contacts every step.", ""]
-    md += ["## 4. Threads (one job, exact mode)", "", "| N | -j1 steps/s | -j2 steps/s | j2/j1 |", "|---|---|---|---|"]
+    md += ["## 4. Threads (exact mode)", "",
+           "| N | one job -j1 | one job -j2 | j2/j1 | two -j1 jobs at once (total) | two -j1 jobs / one -j2 job |",
+           "|---|---|---|---|---|---|"]
     md += md_threads
-    md += ["", "Two one-thread jobs on two cores run at the -j1 rate each (2x the throughput of one job), "
-           "so a sweep is best run as one-thread jobs, as `make sweep` does, unless j2/j1 approaches 2.", ""]
-    md += ["## 2-3. Time to result and the scenario's own cost (real runs, dt = 1e-6 s)", "",
-           "| N | phase | steps | simulated s | wall s |", "|---|---|---|---|---|"]
+    md += ["", "Steps per second. The last column is the sweep question: on a machine's cores, several "
+           "one-thread jobs (what `make sweep` runs) against one job using all of them.", ""]
+    md += ["## 2. The scenario's own cost (share of a real run's wall time)", "",
+           "| N | kr pass (exact law) | everything else rollpack adds (samples, steady test, progress, "
+           "checkpoints) | YADE's engines |", "|---|---|---|---|"]
+    for n in sizes:
+        s = json.load(open(os.path.join(WORK, f"pack-n{n}", "summary.json")))
+        total = s["seconds_in_engine"] + s["seconds_outside_engine"]
+        kr, rest = s["seconds_in_kr_pass"] / total, s["seconds_outside_engine"] / total
+        md.append(f"| {n} | {kr:.1%} | {rest:.1%} | {1 - kr - rest:.1%} |")
+        rows.append(dict(section="scenario", n=n, variant="kr_pass_share", value=kr))
+        rows.append(dict(section="scenario", n=n, variant="other_share", value=rest))
+    md += ["", "## 3. Time to result (real runs at dt = 1e-6 s; the study's dt = 5e-7 s doubles every step count)",
+           "", "| N | phase | steps | simulated s |", "|---|---|---|---|"]
     for n in sizes:
         s = json.load(open(os.path.join(WORK, f"pack-n{n}", "summary.json")))
         for ph, v in s["phases"].items():
-            md.append(f"| {n} | {ph} | {v['steps']} | {v['time']:.3f} | |")
-        md.append(f"| {n} | total | {s['steps']} | {s['simulated_time']:.3f} | {s['wall_clock_seconds']:.0f} |")
+            md.append(f"| {n} | {ph} | {v['steps']} | {v['time']:.3f} |")
+        md.append(f"| {n} | **total** | {s['steps']} | {s['simulated_time']:.3f} "
+                  f"(wall {s['wall_clock_seconds']:.0f} s) |")
         rows.append(dict(section="time", n=n, variant="total", steps=s["steps"], wall=s["wall_clock_seconds"]))
-    md += ["", "The full study runs at dt = 5e-7 s: twice the steps of these dt = 1e-6 s runs.", ""]
+    md.append("")
     with open(os.path.join(HERE, "RESULTS.md.tmp"), "w") as f:
         f.write("\n".join(md) + "\n")
     os.replace(os.path.join(HERE, "RESULTS.md.tmp"), os.path.join(HERE, "RESULTS.md"))

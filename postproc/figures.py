@@ -275,6 +275,18 @@ def sweep_vs_b(groups: pd.DataFrame, quantity: str, ylabel: str, stem,
     return save(fig, stem, formats)
 
 
+def _scatter_by_mu(ax, ok: pd.DataFrame, x: str, y: str) -> None:
+    """One marker per run, coloured by μ (grey where μ is unknown)."""
+    mus = sorted(ok["mu"].dropna().unique())
+    colour = _colours(mus, "plasma")
+    for mu in mus:
+        g = ok[ok["mu"] == mu]
+        ax.plot(g[x], g[y], "o", ms=4, color=colour[mu], label=f"μ = {mu:g}")
+    rest = ok[ok["mu"].isna()]
+    if len(rest):
+        ax.plot(rest[x], rest[y], "o", ms=4, color="0.5", label="μ unknown")
+
+
 def sweep_nu_vs_z(runs: pd.DataFrame, fit: dict, stem, formats=("png", "pdf")):
     """ν against Z for all runs, coloured by μ, with one quadratic fit."""
     fig, ax = plt.subplots(figsize=(5.5, 4))
@@ -282,16 +294,7 @@ def sweep_nu_vs_z(runs: pd.DataFrame, fit: dict, stem, formats=("png", "pdf")):
     if ok.empty:
         _note(ax, "no run with finite ν and Z")
     else:
-        mus = sorted(ok["mu"].dropna().unique())
-        colour = _colours(mus, "plasma")
-        for mu in mus:
-            g = ok[ok["mu"] == mu]
-            ax.plot(g["coordination_number"], g["volume_fraction"], "o", ms=4,
-                    color=colour[mu], label=f"μ = {mu:g}")
-        rest = ok[ok["mu"].isna()]
-        if len(rest):
-            ax.plot(rest["coordination_number"], rest["volume_fraction"], "o", ms=4,
-                    color="0.5", label="μ unknown")
+        _scatter_by_mu(ax, ok, "coordination_number", "volume_fraction")
         if _finite(fit["coef"]):
             z = np.linspace(ok["coordination_number"].min(),
                             ok["coordination_number"].max(), 100)
@@ -345,14 +348,7 @@ def sweep_k_vs_a(runs: pd.DataFrame, fit: dict, stem, formats=("png", "pdf")):
     if ok.empty:
         _note(ax, "no run with finite K and A")
     else:
-        mus = sorted(ok["mu"].dropna().unique())
-        colour = _colours(mus, "plasma")
-        for mu in mus:
-            g = ok[ok["mu"] == mu]
-            ax.plot(g["A"], g["K"], "o", ms=4, color=colour[mu], label=f"μ = {mu:g}")
-        rest = ok[ok["mu"].isna()]
-        if len(rest):
-            ax.plot(rest["A"], rest["K"], "o", ms=4, color="0.5", label="μ unknown")
+        _scatter_by_mu(ax, ok, "A", "K")
         lo, hi = min(0.0, ok["A"].min()), max(ok["A"].max(), 0.1)
         a = np.linspace(lo, hi, 100)
         ax.plot(a, k_isotropic_theory(a), "k:", lw=1.2,

@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import time
 from dataclasses import dataclass, field
 
 YADE_PY = "/usr/lib/x86_64-linux-gnu/yade-double/py"
@@ -161,7 +162,8 @@ class DiskLaw:
 
     Attributes: ``model`` (the ContactModel), ``mode`` (one of MODES),
     ``wall_ids`` (set of wall body ids), ``radius`` (dict id -> r [m]),
-    ``n_assigned`` (contacts given their exact kr so far).
+    ``n_assigned`` (contacts given their exact kr so far), ``pass_seconds``
+    (wall time spent writing them, this process).
     """
 
     def __init__(self, model: ContactModel, mode: str = "exact", O=None):
@@ -178,6 +180,7 @@ class DiskLaw:
         self._wall_material = None
         self._checked_iter = -1
         self.n_assigned = 0
+        self.pass_seconds = 0.0  #: wall time spent in assign_rolling_stiffness [s]
         ACTIVE = self
 
     # -- bodies ---------------------------------------------------------------
@@ -258,6 +261,7 @@ class DiskLaw:
     def assign_rolling_stiffness(self) -> int:
         """Write kr = kn*(b*d_min)**2 into every particle contact made real since
         the last pass; returns how many were written."""
+        t0 = time.perf_counter()
         it_min = self._checked_iter
         radius = self.radius
         kr_of = self.model.kr
@@ -275,6 +279,7 @@ class DiskLaw:
         # the pass runs after the InteractionLoop, so no contact of this step is left
         self._checked_iter = self.O.iter
         self.n_assigned += n
+        self.pass_seconds += time.perf_counter() - t0
         return n
 
     def rebind(self):

@@ -89,6 +89,7 @@ class Protocol:
     def resume(self, state: dict, scene: str) -> None:
         self.engine = YadeEngine.load(scene, self.model, **self._engine_args())
         self.state = state
+        self.state["kr_pass_before"] = state.get("kr_pass_saved", 0.0)
         self.steady.samples = [tuple(s) for s in state.get("steady", [])]
         log(f"resumed from checkpoint at step {self.engine.iter} (phase {state['phase']}, "
             f"t = {self.engine.time:.4f} s)")
@@ -139,7 +140,10 @@ class Protocol:
         loaded = ph.startswith("compression")
         steps = max(1, int(round(p["sample_interval"] / p["dt"])))
         while True:
+            t0 = time.time()
             eng.run(steps)
+            t1 = time.time()
+            self.state["seconds_in_engine"] = self.state.get("seconds_in_engine", 0.0) + t1 - t0
             m = self.measure()
             self.state["history"].append(m)
             self.steady.add(m["time"], m["volume_fraction"], m["coordination_number"],
@@ -153,6 +157,7 @@ class Protocol:
                 return
             if time.time() - self._last_ckpt >= p["checkpoint_interval"]:
                 self.checkpoint()
+            self.state["seconds_outside_engine"] = self.state.get("seconds_outside_engine", 0.0) + time.time() - t1
 
     def end_phase(self, converged: bool) -> None:
         eng, ph = self.engine, self.state["phase"]
@@ -190,6 +195,7 @@ class Protocol:
 
     def checkpoint(self) -> None:
         self.state["steady"] = [list(s) for s in self.steady.samples]
+        self.state["kr_pass_saved"] = self.state.get("kr_pass_before", 0.0) + self.engine.law.pass_seconds
         self.state["wall_seconds"] = self.state.get("wall_seconds", 0.0) + time.time() - self._t_wall0
         self._t_wall0 = time.time()
         self.folder.save_checkpoint(self.engine, self.state)
@@ -210,6 +216,10 @@ class Protocol:
                  wall_clock_seconds=self.state.get("wall_seconds", 0.0) + time.time() - self._t_wall0,
                  state="final" if final else "deposited", finished=final,
                  max_particles_outside_box=self.state.get("max_outside", 0),
+                 # where the wall time went (this process and the ones it resumed from)
+                 seconds_in_engine=self.state.get("seconds_in_engine", 0.0),
+                 seconds_outside_engine=self.state.get("seconds_outside_engine", 0.0),
+                 seconds_in_kr_pass=self.state.get("kr_pass_before", 0.0) + self.engine.law.pass_seconds,
                  coordination_number_note="2M/N over all disks; rattler-free Z is post-processing's")
         s.update(provenance())
         return s
