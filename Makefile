@@ -9,7 +9,7 @@ B       ?= 0.05
 MU      ?= 0.36
 N       ?= 1000
 SEED    ?= 1
-OUT     ?= runs/demo
+OUT     ?= runs/small
 DT      ?= 1e-6
 TABLE   ?= params/smoke.table
 SWEEP   ?= runs/$(basename $(notdir $(TABLE)))
@@ -63,7 +63,7 @@ paper: setup
 
 # benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv)
 bench: setup
-	$(PY) bench/bench.py
+	$(PY) bench/bench.py --full 19186
 
 bench-quick: setup
 	$(PY) bench/bench.py --quick

@@ -93,6 +93,58 @@ def step_rate(mode: str, scene: str, steps: int, threads: int = 1) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+TILE_SCRIPT = r"""
+import sys, json
+sys.path[:0] = [{scripts!r}, {law!r}]
+import rollpack_law as law
+from rollpack.engine import YadeEngine
+src, n_target, dest = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+model = law.ContactModel.study(b=0.05, mu=0.36)
+eng = YadeEngine.load(src, model, dt=1e-6, gravity=9.81, damping=0.2)
+p = eng.particles()
+w = eng.wall_positions()
+width, height = w["right"] - w["left"], w["top"] - w["bottom"]
+n = len(p["id"])
+import math
+kx = math.ceil(math.sqrt(n_target / n))
+ky = math.ceil(n_target / (n * kx))
+big = YadeEngine(model, dt=1e-6, gravity=9.81, damping=0.2)
+xs, ys, rs = [], [], []
+for i in range(kx):
+    for j in range(ky):
+        xs += list(p["x"] + i * width)
+        ys += list(p["y"] + j * height)
+        rs += list(p["radius"])
+big.add_disks(xs, ys, rs)
+big.add_wall("bottom", 0.0)
+big.add_wall("left", 0.0)
+big.add_wall("right", kx * width)
+big.add_wall("top", ky * height)
+big.start()
+big.run(2000)  # the seams between tiles settle; contacts per disk are those of the tile
+big.save(dest)
+print(json.dumps(dict(n=len(rs), tiles=f"{kx} x {ky}", contacts=int(big.O.interactions.countReal()))))
+"""
+
+
+def tiled_packing(src_folder: str, n_target: int) -> tuple:
+    """A packing of about n_target disks made by tiling a settled smaller one k x k
+    times: the full study's size without its hours of deposition, for step costs."""
+    dest = os.path.join(WORK, f"tiled-{n_target}.yade.gz")
+    info = dest + ".json"
+    if not os.path.exists(info):
+        src = os.path.join(src_folder, "checkpoint")
+        src = os.path.join(src, sorted(f for f in os.listdir(src) if f.startswith("scene-"))[-1])
+        code = TILE_SCRIPT.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
+        r = subprocess.run([PY, "-c", code, src, str(n_target), dest], capture_output=True, text=True,
+                           env=dict(os.environ, OMP_NUM_THREADS="1"))
+        if r.returncode != 0:
+            raise SystemExit(f"bench: tiling failed: {r.stderr[-2000:]}")
+        with open(info, "w") as f:
+            f.write(r.stdout.strip().splitlines()[-1])
+    return dest, json.load(open(info))
+
+
 def two_jobs_rate(scene: str, steps: int) -> float:
     """Aggregate steps/s of two one-thread jobs running at once on the same packing."""
     code = STEP_SCRIPT.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
@@ -115,6 +167,8 @@ def main():
     ap.add_argument("--quick", action="store_true", help="n = 500 only, fewer steps")
     ap.add_argument("--sizes", default=None)
     ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--full", type=int, default=0, metavar="N",
+                    help="also the law's cost on a tiled packing of about N disks (19186: the study)")
     a = ap.parse_args()
     sizes = [int(s) for s in (a.sizes or ("500" if a.quick else "1000,2000")).split(",")]
     steps = 1000 if a.quick else 3000
@@ -154,6 +208,20 @@ def main():
         j1, j2, jj = (statistics.median(thr[k]) for k in (1, 2, "2x1"))
         rows.append(dict(section="threads", n=n, variant="two_j1_jobs_total", steps_per_s=jj))
         md_threads.append(f"| {n} | {j1:.0f} | {j2:.0f} | {j2 / j1:.2f} | {jj:.0f} | {jj / j2:.2f} |")
+    if a.full:
+        scene, info = tiled_packing(os.path.join(WORK, f"pack-n{sizes[-1]}"), a.full)
+        res = {m: [] for m in ("exact", "stock", "none")}
+        for _ in range(a.reps):
+            for m in res:
+                res[m].append(step_rate(m, scene, max(100, steps // 10)))
+        rate = {m: statistics.median(r["steps"] / r["wall"] for r in v) for m, v in res.items()}
+        share = statistics.median(r["engines"].get("rollingStiffness", 0) / r["wall"] for r in res["exact"])
+        md.append(f"| {info['n']} (tiled {info['tiles']} x n={sizes[-1]}) | {res['exact'][0]['contacts']} | "
+                  f"{rate['exact']:.1f} | {rate['stock']:.1f} | {rate['none']:.1f} | "
+                  f"{rate['exact'] / rate['stock']:.2f} | {rate['stock'] / rate['none']:.2f} | {share:.0%} |")
+        for m in res:
+            rows.append(dict(section="law_full", n=info["n"], variant=m, steps_per_s=rate[m]))
+        full_rate = rate["exact"]
     md += ["", "(a) is what every rollpack run uses. (a)/(b) is the price of the exact per-contact rolling "
            "stiffness: without a compiled plugin it is a Python pass over the contacts every step.", ""]
     md += ["## 4. Threads (exact mode)", "",
@@ -167,6 +235,9 @@ def main():
            "checkpoints) | YADE's engines |", "|---|---|---|---|"]
     for n in sizes:
         s = json.load(open(os.path.join(WORK, f"pack-n{n}", "summary.json")))
+        if "seconds_in_engine" not in s:
+            md.append(f"| {n} | not recorded (packing made before rollpack recorded it) | | |")
+            continue
         total = s["seconds_in_engine"] + s["seconds_outside_engine"]
         kr, rest = s["seconds_in_kr_pass"] / total, s["seconds_outside_engine"] / total
         md.append(f"| {n} | {kr:.1%} | {rest:.1%} | {1 - kr - rest:.1%} |")
@@ -182,6 +253,23 @@ def main():
                   f"(wall {s['wall_clock_seconds']:.0f} s) |")
         rows.append(dict(section="time", n=n, variant="total", steps=s["steps"], wall=s["wall_clock_seconds"]))
     md.append("")
+    if a.full:
+        ref = json.load(open(os.path.join(WORK, f"pack-n{sizes[-1]}", "summary.json")))
+        # simulated time of a phase grows like the fall time through the box, sqrt(H) ~ N**(1/4)
+        sim = ref["simulated_time"] * (a.full / sizes[-1]) ** 0.25
+        steps_full = sim / 5e-7
+        per_run_h = steps_full / full_rate / 3600
+        md += ["## 5. The full study, projected", "",
+               f"Projected, not measured end to end: one run of {a.full} disks at dt = 5e-7 s needs about "
+               f"{sim:.2f} s simulated (the n={sizes[-1]} run's {ref['simulated_time']:.3f} s scaled by "
+               f"(N/n)^(1/4), the growth of the fall time through the box) = {steps_full:.3g} steps; at the "
+               f"tiled packing's {full_rate:.1f} steps/s that is {per_run_h:.1f} h per run on one core.", "",
+               f"* 21 runs on 2 cores (one-thread jobs, `make paper`): 11 rounds x {per_run_h:.1f} h = "
+               f"{11 * per_run_h:.0f} h ({11 * per_run_h / 24:.1f} days);",
+               f"* 21 runs on a 64-core cluster (`make sweep-slurm`, one task per row): one round, "
+               f"{per_run_h:.1f} h;",
+               f"* in core-hours: {21 * per_run_h:.0f}.", ""]
+        rows.append(dict(section="projection", n=a.full, variant="hours_per_run", value=per_run_h))
     with open(os.path.join(HERE, "RESULTS.md.tmp"), "w") as f:
         f.write("\n".join(md) + "\n")
     os.replace(os.path.join(HERE, "RESULTS.md.tmp"), os.path.join(HERE, "RESULTS.md"))
