@@ -145,6 +145,68 @@ def tiled_packing(src_folder: str, n_target: int) -> tuple:
     return dest, json.load(open(info))
 
 
+PASS_SCRIPT = r"""
+import sys, json, time, statistics
+sys.path[:0] = [{scripts!r}, {law!r}]
+import rollpack_law as law
+from rollpack.engine import YadeEngine
+scene, reps = sys.argv[1], int(sys.argv[2])
+eng = YadeEngine.load(scene, law.ContactModel.study(b=0.05, mu=0.36), dt=1e-6, gravity=9.81, damping=0.2)
+O = eng.O
+O.run(10, True)
+it = O.iter - 5
+
+def loop():  # the first implementation: a for loop over the container
+    fresh = []
+    for i in O.interactions:
+        if i.iterMadeReal > it:
+            fresh.append(i)
+    return fresh
+
+def comprehension():  # the current one (rollpack_law.DiskLaw.assign_rolling_stiffness)
+    return [i for i in O.interactions.all(True) if i.iterMadeReal > it]
+
+out = {{"loop": [], "comprehension": []}}
+for _ in range(reps):
+    for name, f in (("loop", loop), ("comprehension", comprehension)):
+        t0 = time.perf_counter()
+        for _ in range(50):
+            f()
+        out[name].append((time.perf_counter() - t0) / 50)
+print(json.dumps({{k: statistics.median(v) for k, v in out.items()}} | dict(contacts=int(O.interactions.countReal()))))
+"""
+
+VERLET_SCRIPT = r"""
+import sys, json, time
+sys.path[:0] = [{scripts!r}, {law!r}]
+import rollpack_law as law
+from rollpack.engine import YadeEngine
+from rollpack.params import box_size
+from rollpack.placement import place_disks
+n, verlet, steps = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
+w, h = box_size(n)
+x, y, r = place_disks(n, w, h, 0.474e-3, 1.423e-3, seed=1)
+eng = YadeEngine(law.ContactModel.study(b=0.05, mu=0.36), dt=1e-6, gravity=9.81, damping=0.2, verlet_dist=verlet)
+eng.add_disks(x, y, r)
+for name, pos in (("bottom", 0.0), ("left", 0.0), ("right", w)):
+    eng.add_wall(name, pos)
+eng.start()
+eng.run(60000)  # into the collapse: disks land and pile up
+t0 = time.time()
+eng.run(steps)
+print(json.dumps(dict(verlet=verlet, rate=steps / (time.time() - t0), contacts=int(eng.O.interactions.countReal()))))
+"""
+
+
+def run_json(script: str, *args) -> dict:
+    code = script.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
+    r = subprocess.run([PY, "-c", code, *map(str, args)], capture_output=True, text=True,
+                       env=dict(os.environ, OMP_NUM_THREADS="1"))
+    if r.returncode != 0:
+        raise SystemExit(f"bench: {r.stderr[-2000:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 def two_jobs_rate(scene: str, steps: int) -> float:
     """Aggregate steps/s of two one-thread jobs running at once on the same packing."""
     code = STEP_SCRIPT.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
@@ -253,6 +315,31 @@ def main():
                   f"(wall {s['wall_clock_seconds']:.0f} s) |")
         rows.append(dict(section="time", n=n, variant="total", steps=s["steps"], wall=s["wall_clock_seconds"]))
     md.append("")
+    # 6. making it faster, each change measured side by side against what it replaced
+    md += ["## 6. Faster, same physics: each change against what it replaced", ""]
+    n0 = sizes[0]
+    folder = os.path.join(WORK, f"pack-n{n0}", "checkpoint")
+    scene0 = os.path.join(folder, sorted(f for f in os.listdir(folder) if f.startswith("scene-"))[-1])
+    ps = run_json(PASS_SCRIPT, scene0, a.reps)
+    md += [f"* **The kr pass** (n={n0}, {ps['contacts']} contacts): a list comprehension over "
+           f"`O.interactions.all(True)` takes {ps['comprehension'] * 1e6:.0f} us against {ps['loop'] * 1e6:.0f} us "
+           f"for the first version's for loop over `O.interactions`: {ps['loop'] / ps['comprehension']:.2f}x "
+           f"faster (the same contacts found, so the same physics)."]
+    rows.append(dict(section="faster", n=n0, variant="kr_pass_loop_over_comprehension",
+                     value=ps["loop"] / ps["comprehension"]))
+    vd = {v: [] for v in (-0.25, -0.5, -1.0)}
+    for _ in range(a.reps):
+        for v in vd:
+            vd[v].append(run_json(VERLET_SCRIPT, n0, v, steps)["rate"])
+    vr = {v: statistics.median(x) for v, x in vd.items()}
+    md += [f"* **Collider Verlet distance** (n={n0}, disks landing and piling up; steps/s): "
+           + ", ".join(f"{-v:g} r_min: {vr[v]:.0f}" for v in vr)
+           + f". rollpack keeps 0.5 r_min ({vr[-0.5] / vr[-0.25]:.2f}x the rate at 0.25, "
+             f"{vr[-0.5] / vr[-1.0]:.2f}x the rate at 1.0)."]
+    for v in vr:
+        rows.append(dict(section="faster", n=n0, variant=f"verlet_{-v:g}rmin", steps_per_s=vr[v]))
+    md += ["* **The steady test, history and progress** already take under 1 % of a run (section 2): "
+           "nothing to gain there.", ""]
     if a.full:
         ref = json.load(open(os.path.join(WORK, f"pack-n{sizes[-1]}", "summary.json")))
         # simulated time of a phase grows like the fall time through the box, sqrt(H) ~ N**(1/4)

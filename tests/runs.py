@@ -8,7 +8,6 @@ folder and started two at a time (the machine has two cores).
 import json
 import os
 import subprocess
-import sys
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -45,10 +45,6 @@ DEFAULTS = dict(
     verlet_dist=-0.5,           # collider Verlet distance (negative: fraction of the smallest radius)
 )
 
-#: human notes used in error messages
-DESCRIPTIONS = {k: k for k in DEFAULTS}
-
-
 class ParameterError(ValueError):
     """A parameter is unknown or has an invalid value; the message names it."""
 
