@@ -37,9 +37,8 @@ def packing(n: int, dt: float) -> str:
     """A settled packing of n disks (b = 0.05, mu = 0.36): the protocol's own
     deposited state, made once and kept in bench/work/."""
     out = os.path.join(WORK, f"pack-n{n}")
-    scene = os.path.join(out, "deposited.yade.gz")
-    if os.path.exists(scene):
-        return scene
+    if os.path.exists(os.path.join(out, "summary.json")):
+        return out
     # a full run gives the timing of every phase too (section 3)
     t0 = time.time()
     r = subprocess.run([PY, os.path.join(ROOT, "scripts", "pack.py"), f"n={n}", "b=0.05", "mu=0.36", "seed=1",
@@ -123,7 +122,7 @@ big.add_wall("top", ky * height)
 big.start()
 big.run(2000)  # the seams between tiles settle; contacts per disk are those of the tile
 big.save(dest)
-print(json.dumps(dict(n=len(rs), tiles=f"{kx} x {ky}", contacts=int(big.O.interactions.countReal()))))
+print(json.dumps(dict(n=len(rs), tiles=f"{{kx}} x {{ky}}", contacts=int(big.O.interactions.countReal()))))
 """
 
 
@@ -191,7 +190,7 @@ eng.add_disks(x, y, r)
 for name, pos in (("bottom", 0.0), ("left", 0.0), ("right", w)):
     eng.add_wall(name, pos)
 eng.start()
-eng.run(60000)  # into the collapse: disks land and pile up
+eng.run(40000)  # into the collapse: disks land and pile up
 t0 = time.time()
 eng.run(steps)
 print(json.dumps(dict(verlet=verlet, rate=steps / (time.time() - t0), contacts=int(eng.O.interactions.countReal()))))

@@ -93,6 +93,14 @@ def complete_files_parse(folder):
         json.load(open(f))
 
 
+def checkpointed(out):
+    """The run's last checkpointed protocol state (phase, history), or an empty one."""
+    try:
+        return json.load(open(os.path.join(out, "checkpoint", "state.json")))
+    except (OSError, ValueError):
+        return {"phase": "", "history": []}
+
+
 def kill_when(proc, predicate, timeout=600):
     assert runs.wait_for(lambda: predicate() or proc.poll() is not None, timeout)
     assert proc.poll() is None, "the run ended before it could be killed"
@@ -105,19 +113,12 @@ def test_killed_runs_resume_to_a_complete_converged_result(tmp_path, packed):
     written, during deposition, while the deposited export is written, and during
     compression; each restart on the same folder goes on, and the last finishes."""
     out = str(tmp_path / "run")
-    state = os.path.join(out, "checkpoint", "state.json")
-
-    def checkpointed():
-        try:
-            return json.load(open(state))
-        except (OSError, ValueError):
-            return {"phase": "", "history": []}
 
     def phase():
-        return checkpointed()["phase"]
+        return checkpointed(out)["phase"]
 
     def simulated():
-        h = checkpointed()["history"]
+        h = checkpointed(out)["history"]
         return h[-1]["time"] if h else 0.0
 
     kills = 0
@@ -166,16 +167,8 @@ def test_a_run_killed_in_a_static_phase_resumes_to_the_same_result(tmp_path, pac
     """Killed once the packing is at rest (compression_equilibrium), the resumed
     run ends where the uninterrupted one did, to roundoff."""
     out = str(tmp_path / "run")
-    state = os.path.join(out, "checkpoint", "state.json")
-
-    def phase():
-        try:
-            return json.load(open(state))["phase"]
-        except (OSError, ValueError):
-            return ""
-
     p = runs.start(out, checkpoint_interval=2)
-    kill_when(p, lambda: phase() == "compression_equilibrium")
+    kill_when(p, lambda: checkpointed(out)["phase"] == "compression_equilibrium")
     r = runs.run(out, checkpoint_interval=2)
     assert r.returncode == 0 and "resumed from checkpoint" in r.stdout
     a, b = runs.summary(out), runs.summary(packed["base"])

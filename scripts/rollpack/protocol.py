@@ -95,7 +95,8 @@ class Protocol:
 
     # -- measurements --------------------------------------------------------------
 
-    def measure(self) -> dict:
+    def measure(self, motion: bool = True) -> dict:
+        """One history sample (plus motion_energy for the steady test when `motion`)."""
         eng = self.engine
         x, y, r = eng.positions()
         walls = eng.wall_positions()
@@ -111,7 +112,7 @@ class Protocol:
                     volume_fraction=float(np.sum(np.pi * r * r)) / (self.width * height),
                     coordination_number=2.0 * eng.n_particle_contacts() / n, sigma_v=sv, sigma_h=sh,
                     kinetic_energy=eng.kinetic_energy(), unbalanced_force=eng.unbalanced_force(), top_y=top,
-                    motion_energy=eng.motion_energy())
+                    **({"motion_energy": eng.motion_energy()} if motion else {}))
 
     # -- running -------------------------------------------------------------------
 
@@ -225,7 +226,7 @@ class Protocol:
 
     def export(self, folder: str, final: bool) -> dict:
         eng = self.engine
-        m = self.measure()
+        m = self.measure(motion=False)
         summary = self.summary(m, final)
         export.write_state(folder, eng.particles(), eng.contacts(), eng.wall_forces(), eng.wall_positions(),
                            history=self.state["history"], summary=summary, vtk=final)
