@@ -97,13 +97,15 @@ import sys, json
 sys.path[:0] = [{scripts!r}, {law!r}]
 import rollpack_law as law
 from rollpack.engine import YadeEngine
+import pandas as pd
 src, n_target, dest = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 model = law.ContactModel.study(b=0.05, mu=0.36)
-eng = YadeEngine.load(src, model, dt=1e-6, gravity=9.81, damping=0.2)
-p = eng.particles()
-w = eng.wall_positions()
-width, height = w["right"] - w["left"], w["top"] - w["bottom"]
-n = len(p["id"])
+# the deposited state (gravity only): its tiny overlaps survive being stacked, where a
+# compressed state, freed of its top wall, would spring apart and lose its contacts
+p = pd.read_csv(src + "/deposited/particles.csv")
+summ = json.load(open(src + "/deposited/summary.json"))
+width, height = summ["width"], summ["height"]
+n = len(p)
 import math
 kx = math.ceil(math.sqrt(n_target / n))
 ky = math.ceil(n_target / (n * kx))
@@ -118,7 +120,7 @@ big.add_disks(xs, ys, rs)
 big.add_wall("bottom", 0.0)
 big.add_wall("left", 0.0)
 big.add_wall("right", kx * width)
-big.add_wall("top", ky * height)
+big.add_wall("top", ky * height + 2e-3)
 big.start()
 big.run(2000)  # the seams between tiles settle; contacts per disk are those of the tile
 big.save(dest)
@@ -132,8 +134,7 @@ def tiled_packing(src_folder: str, n_target: int) -> tuple:
     dest = os.path.join(WORK, f"tiled-{n_target}.yade.gz")
     info = dest + ".json"
     if not os.path.exists(info):
-        src = os.path.join(src_folder, "checkpoint")
-        src = os.path.join(src, sorted(f for f in os.listdir(src) if f.startswith("scene-"))[-1])
+        src = src_folder
         code = TILE_SCRIPT.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
         r = subprocess.run([PY, "-c", code, src, str(n_target), dest], capture_output=True, text=True,
                            env=dict(os.environ, OMP_NUM_THREADS="1"))
@@ -190,7 +191,7 @@ eng.add_disks(x, y, r)
 for name, pos in (("bottom", 0.0), ("left", 0.0), ("right", w)):
     eng.add_wall(name, pos)
 eng.start()
-eng.run(40000)  # into the collapse: disks land and pile up
+eng.run(70000)  # into the collapse: disks land and pile up
 t0 = time.time()
 eng.run(steps)
 print(json.dumps(dict(verlet=verlet, rate=steps / (time.time() - t0), contacts=int(eng.O.interactions.countReal()))))
@@ -257,6 +258,9 @@ def main():
                   f"{rate['exact'] / rate['stock']:.2f} | {rate['stock'] / rate['none']:.2f} | {share:.0%} |")
         for m in res:
             rows.append(dict(section="law", n=n, variant=m, steps_per_s=rate[m], contacts=contacts))
+        # what one more contact costs per step (moment law and kr pass), for the projection
+        per_contact = (1 / rate["exact"] - 1 / rate["none"]) / contacts
+        contacts_per_disk = contacts / n
         # threads, on the same packing
         thr = {t: [] for t in (1, 2, "2x1")}
         for _ in range(a.reps):
@@ -283,15 +287,16 @@ def main():
         for m in res:
             rows.append(dict(section="law_full", n=info["n"], variant=m, steps_per_s=rate[m]))
         full_rate = rate["exact"]
+        full_contacts = res["exact"][0]["contacts"]
     md += ["", "(a) is what every rollpack run uses. (a)/(b) is the price of the exact per-contact rolling "
            "stiffness: without a compiled plugin it is a Python pass over the contacts every step.", ""]
-    md += ["## 4. Threads (exact mode)", "",
+    md += ["## 2. Threads (exact mode)", "",
            "| N | one job -j1 | one job -j2 | j2/j1 | two -j1 jobs at once (total) | two -j1 jobs / one -j2 job |",
            "|---|---|---|---|---|---|"]
     md += md_threads
     md += ["", "Steps per second. The last column is the sweep question: on a machine's cores, several "
            "one-thread jobs (what `make sweep` runs) against one job using all of them.", ""]
-    md += ["## 2. The scenario's own cost (share of a real run's wall time)", "",
+    md += ["## 3. The scenario's own cost (share of a real run's wall time)", "",
            "| N | kr pass (exact law) | everything else rollpack adds (samples, steady test, progress, "
            "checkpoints) | YADE's engines |", "|---|---|---|---|"]
     for n in sizes:
@@ -304,7 +309,7 @@ def main():
         md.append(f"| {n} | {kr:.1%} | {rest:.1%} | {1 - kr - rest:.1%} |")
         rows.append(dict(section="scenario", n=n, variant="kr_pass_share", value=kr))
         rows.append(dict(section="scenario", n=n, variant="other_share", value=rest))
-    md += ["", "## 3. Time to result (real runs at dt = 1e-6 s; the study's dt = 5e-7 s doubles every step count)",
+    md += ["", "## 4. Time to result (real runs at dt = 1e-6 s; the study's dt = 5e-7 s doubles every step count)",
            "", "| N | phase | steps | simulated s |", "|---|---|---|---|"]
     for n in sizes:
         s = json.load(open(os.path.join(WORK, f"pack-n{n}", "summary.json")))
@@ -314,8 +319,8 @@ def main():
                   f"(wall {s['wall_clock_seconds']:.0f} s) |")
         rows.append(dict(section="time", n=n, variant="total", steps=s["steps"], wall=s["wall_clock_seconds"]))
     md.append("")
-    # 6. making it faster, each change measured side by side against what it replaced
-    md += ["## 6. Faster, same physics: each change against what it replaced", ""]
+    # 5. making it faster, each change measured side by side against what it replaced
+    md += ["## 5. Faster, same physics: each change against what it replaced", ""]
     n0 = sizes[0]
     folder = os.path.join(WORK, f"pack-n{n0}", "checkpoint")
     scene0 = os.path.join(folder, sorted(f for f in os.listdir(folder) if f.startswith("scene-"))[-1])
@@ -337,19 +342,28 @@ def main():
              f"{vr[-0.5] / vr[-1.0]:.2f}x the rate at 1.0)."]
     for v in vr:
         rows.append(dict(section="faster", n=n0, variant=f"verlet_{-v:g}rmin", steps_per_s=vr[v]))
-    md += ["* **The steady test, history and progress** already take under 1 % of a run (section 2): "
+    md += ["* **The steady test, history and progress** already take under 1 % of a run (section 3): "
            "nothing to gain there.", ""]
     if a.full:
         ref = json.load(open(os.path.join(WORK, f"pack-n{sizes[-1]}", "summary.json")))
         # simulated time of a phase grows like the fall time through the box, sqrt(H) ~ N**(1/4)
         sim = ref["simulated_time"] * (a.full / sizes[-1]) ** 0.25
         steps_full = sim / 5e-7
-        per_run_h = steps_full / full_rate / 3600
-        md += ["## 5. The full study, projected", "",
-               f"Projected, not measured end to end: one run of {a.full} disks at dt = 5e-7 s needs about "
+        # the tiled packing loses contacts where its tiles meet; add back the cost of the
+        # contacts a settled packing of its size has (per-disk count and per-contact cost of n)
+        n_tiled = info["n"]
+        missing = max(0.0, contacts_per_disk * n_tiled - full_contacts)
+        step_s = (1 / full_rate + missing * per_contact) * a.full / n_tiled
+        per_run_h = steps_full * step_s / 3600
+        md += ["## 6. The full study, projected", "",
+               f"Projected, not measured end to end. One run of {a.full} disks at dt = 5e-7 s needs about "
                f"{sim:.2f} s simulated (the n={sizes[-1]} run's {ref['simulated_time']:.3f} s scaled by "
-               f"(N/n)^(1/4), the growth of the fall time through the box) = {steps_full:.3g} steps; at the "
-               f"tiled packing's {full_rate:.1f} steps/s that is {per_run_h:.1f} h per run on one core.", "",
+               f"(N/n)^(1/4), the growth of the fall time through the box) = {steps_full:.3g} steps. "
+               f"The tiled packing ran at {full_rate:.1f} steps/s with {full_contacts} contacts; a settled "
+               f"packing of that size has about {contacts_per_disk * n_tiled:.0f} (n={sizes[-1]}'s "
+               f"{contacts_per_disk:.2f} per disk), each costing {per_contact * 1e6:.2f} us per step "
+               f"(n={sizes[-1]}: exact against no moments). Adding them and scaling to {a.full} disks: "
+               f"{1 / step_s:.1f} steps/s, {per_run_h:.1f} h per run on one core.", "",
                f"* 21 runs on 2 cores (one-thread jobs, `make paper`): 11 rounds x {per_run_h:.1f} h = "
                f"{11 * per_run_h:.0f} h ({11 * per_run_h / 24:.1f} days);",
                f"* 21 runs on a 64-core cluster (`make sweep-slurm`, one task per row): one round, "
