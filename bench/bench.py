@@ -232,7 +232,7 @@ def main():
     ap.add_argument("--full", type=int, default=0, metavar="N",
                     help="also the law's cost on a tiled packing of about N disks (19186: the study)")
     a = ap.parse_args()
-    sizes = [int(s) for s in (a.sizes or ("500" if a.quick else "1000,2000")).split(",")]
+    sizes = [int(s) for s in (a.sizes or ("500" if a.quick else "500,1000")).split(",")]
     steps = 1000 if a.quick else 3000
     os.makedirs(WORK, exist_ok=True)
     rows, md = [], ["# rollpack benchmarks", "", f"Machine: {machine()}.", "",

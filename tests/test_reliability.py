@@ -233,3 +233,27 @@ def test_every_finished_folder_records_its_provenance(packed):
         assert s["yade_version"] == "2023.02a"
         assert len(s["rollpack_revision"].split("+")[0]) in (40, 7) or s["rollpack_revision"] == "unknown"
         assert "scripts/pack.py" in s["command"] and "seed=3" in s["command"]
+
+
+# ------------------------------------------------------------------ make sweep on the smoke table
+
+
+def test_make_sweep_on_the_smoke_table_then_a_rerun_completes_only_what_is_missing(tmp_path):
+    sweep = tmp_path / "smoke"
+    cmd = ["make", "--no-print-directory", "sweep", "TABLE=params/smoke.table", f"SWEEP={sweep}", "JOBS=2"]
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=runs.ROOT, timeout=1500)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    s = pd.read_csv(sweep / "summary.csv")
+    assert len(s) == 3 and s["converged"].all()
+    assert (sweep / "figures" / "nu_vs_b.pdf").exists() and (sweep / "comparison.md").exists()
+    rows = sorted(p for p in sweep.iterdir() if p.name.startswith("b="))
+    assert len(rows) == 3 and all((p / "summary.json").exists() for p in rows)
+    # half-finished: one row loses its result (its checkpoint stays), the others are untouched
+    (rows[0] / "summary.json").unlink()
+    kept = {p.name: os.path.getmtime(p / "summary.json") for p in rows[1:]}
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=runs.ROOT, timeout=1500)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "2 finished already, 1 to run" in r.stdout
+    assert runs.summary(str(rows[0]))["finished"]
+    assert all(os.path.getmtime(sweep / name / "summary.json") == t for name, t in kept.items())
+    assert "resumed from checkpoint" in open(sweep / "logs" / (rows[0].name + ".log")).read()
