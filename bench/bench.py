@@ -83,8 +83,13 @@ print(json.dumps(dict(mode=mode, steps=steps, wall=wall, contacts=int(O.interact
 """
 
 
+def _code(script: str) -> str:
+    """A benchmark script with rollpack's module folders filled in."""
+    return script.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
+
+
 def step_rate(mode: str, scene: str, steps: int, threads: int = 1) -> dict:
-    code = STEP_SCRIPT.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
+    code = _code(STEP_SCRIPT)
     r = subprocess.run([PY, "-c", code, mode, scene, str(steps)], capture_output=True, text=True,
                        env=dict(os.environ, OMP_NUM_THREADS=str(threads)))
     if r.returncode != 0:
@@ -135,7 +140,7 @@ def tiled_packing(src_folder: str, n_target: int) -> tuple:
     info = dest + ".json"
     if not os.path.exists(info):
         src = src_folder
-        code = TILE_SCRIPT.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
+        code = _code(TILE_SCRIPT)
         r = subprocess.run([PY, "-c", code, src, str(n_target), dest], capture_output=True, text=True,
                            env=dict(os.environ, OMP_NUM_THREADS="1"))
         if r.returncode != 0:
@@ -199,7 +204,7 @@ print(json.dumps(dict(verlet=verlet, rate=steps / (time.time() - t0), contacts=i
 
 
 def run_json(script: str, *args) -> dict:
-    code = script.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
+    code = _code(script)
     r = subprocess.run([PY, "-c", code, *map(str, args)], capture_output=True, text=True,
                        env=dict(os.environ, OMP_NUM_THREADS="1"))
     if r.returncode != 0:
@@ -209,7 +214,7 @@ def run_json(script: str, *args) -> dict:
 
 def two_jobs_rate(scene: str, steps: int) -> float:
     """Aggregate steps/s of two one-thread jobs running at once on the same packing."""
-    code = STEP_SCRIPT.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
+    code = _code(STEP_SCRIPT)
     env = dict(os.environ, OMP_NUM_THREADS="1")
     procs = [subprocess.Popen([PY, "-c", code, "exact", scene, str(steps)], stdout=subprocess.PIPE, text=True,
                               env=env) for _ in range(2)]

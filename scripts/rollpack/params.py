@@ -56,6 +56,12 @@ def box_size(n: int) -> tuple[float, float]:
     return STUDY_WIDTH * s, STUDY_HEIGHT * s
 
 
+def mean_disk_area(d_min: float, d_max: float) -> float:
+    """Mean area [m**2] of a disk whose diameter is uniform in [d_min, d_max]:
+    pi/4 * E[D**2] = pi*(d_min**2 + d_min*d_max + d_max**2)/12."""
+    return math.pi * (d_min ** 2 + d_min * d_max + d_max ** 2) / 12
+
+
 def stability_limit(p: dict) -> float:
     """Largest stable time step [s] for the smallest disk: min(sqrt(m/kn),
     sqrt(I/kr)). Half the single-spring limit 2*sqrt(m/k), which leaves room for
@@ -137,7 +143,7 @@ def validate(given: dict) -> dict:
         raise ParameterError(f"parameter out must be a folder name, got {p['out']!r}")
     width, height = box_size(p["n"])
     # random sequential addition of disks jams near 55 % filling; refuse before trying
-    area = p["n"] * math.pi * (p["d_min"] ** 2 + p["d_min"] * p["d_max"] + p["d_max"] ** 2) / 12
+    area = p["n"] * mean_disk_area(p["d_min"], p["d_max"])
     if area > 0.5 * width * height:
         raise ParameterError(f"the box ({width:.4g} x {height:.4g} m) cannot take n={p['n']} disks of "
                              f"diameter {p['d_min']}-{p['d_max']} m by random placement "

@@ -30,7 +30,7 @@ import rollpack_law as law
 
 from . import export
 from .engine import YadeEngine
-from .params import box_size
+from .params import box_size, mean_disk_area
 from .placement import place_disks
 from .runfolder import RunFolder, provenance
 from .steady import SteadyState
@@ -54,7 +54,7 @@ class Protocol:
         self.width, self.box_height = box_size(p["n"])
         self.engine: YadeEngine | None = None
         d_mean = 0.5 * (p["d_min"] + p["d_max"])
-        m_mean = p["areal_density"] * math.pi * (p["d_min"] ** 2 + p["d_min"] * p["d_max"] + p["d_max"] ** 2) / 12
+        m_mean = p["areal_density"] * mean_disk_area(p["d_min"], p["d_max"])
         self.ke_ref = p["ke_tol"] * m_mean * max(p["gravity"], 1e-12) * d_mean
         self.steady = SteadyState(p["steady_window"], p["nu_tol"], p["z_tol"], self.ke_ref)
         self.state = dict(phase=PHASES[0], phase_t0=0.0, phase_iter0=0, entered=False, history=[], phases={},
