@@ -26,6 +26,8 @@ import subprocess
 import sys
 import time
 
+import numpy as np
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path[:0] = [os.path.join(ROOT, "scripts"), os.path.join(ROOT, "yade-law")]
@@ -48,6 +50,48 @@ def packing(n: int, dt: float) -> str:
         raise SystemExit(f"bench: packing n={n} failed:\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
     print(f"bench: packing n={n} made in {time.time() - t0:.0f} s", flush=True)
     return out
+
+
+def partial_run(n: int, minutes: float, dt: float) -> dict:
+    """A real run of n disks (the study's size), stopped after about `minutes` of wall
+    time at one of its own checkpoints: what rollpack itself recorded by then (steps,
+    simulated time, seconds in YADE, in the kr pass and outside YADE). Made once and
+    kept in bench/work/partial-n{n}/partial.json."""
+    out = os.path.join(WORK, f"partial-n{n}")
+    done = os.path.join(out, "partial.json")
+    if os.path.exists(done):
+        return json.load(open(done))
+    state_path = os.path.join(out, "checkpoint", "state.json")
+    log_path = os.path.join(WORK, f"partial-n{n}.log")
+    t0 = time.time()
+    with open(log_path, "a") as logf:
+        proc = subprocess.Popen([PY, os.path.join(ROOT, "scripts", "pack.py"), f"n={n}", "b=0.05", "mu=0.36",
+                                 "seed=1", f"dt={dt}", f"out={out}", "progress_interval=60",
+                                 "checkpoint_interval=300"], stdout=logf, stderr=subprocess.STDOUT,
+                                env=dict(os.environ, OMP_NUM_THREADS="1"))
+        # stop at a checkpoint past the budget, so the record is rollpack's own, whole
+        while proc.poll() is None:
+            time.sleep(10)
+            if os.path.exists(state_path):
+                st = json.load(open(state_path))
+                if st.get("wall_seconds", 0.0) >= minutes * 60:
+                    break
+        proc.kill()
+        proc.wait()
+    st = json.load(open(state_path))
+    hist = st.get("history", [])
+    rec = dict(n=n, dt=dt, phase=st["phase"], steps=hist[-1]["step"] if hist else 0,
+               simulated_time=hist[-1]["time"] if hist else 0.0, wall_seconds=st["wall_seconds"],
+               seconds_in_engine=st.get("seconds_in_engine", 0.0),
+               seconds_outside_engine=st.get("seconds_outside_engine", 0.0),
+               seconds_in_kr_pass=st.get("kr_pass_saved", 0.0),
+               volume_fraction=hist[-1]["volume_fraction"] if hist else None,
+               coordination_number=hist[-1]["coordination_number"] if hist else None,
+               total_seconds=time.time() - t0)
+    with open(done + ".tmp", "w") as f:
+        json.dump(rec, f, indent=1)
+    os.replace(done + ".tmp", done)
+    return rec
 
 
 STEP_SCRIPT = r"""
@@ -98,55 +142,61 @@ def step_rate(mode: str, scene: str, steps: int, threads: int = 1) -> dict:
 
 
 TILE_SCRIPT = r"""
-import sys, json
+import sys, json, math
 sys.path[:0] = [{scripts!r}, {law!r}]
 import rollpack_law as law
 from rollpack.engine import YadeEngine
 import pandas as pd
 src, n_target, dest = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 model = law.ContactModel.study(b=0.05, mu=0.36)
-# the deposited state (gravity only): its tiny overlaps survive being stacked, where a
-# compressed state, freed of its top wall, would spring apart and lose its contacts
+# the deposited state (gravity only): a compressed state, freed of its top wall,
+# would spring apart
 p = pd.read_csv(src + "/deposited/particles.csv")
+c = pd.read_csv(src + "/deposited/contacts.csv")
 summ = json.load(open(src + "/deposited/summary.json"))
 width, height = summ["width"], summ["height"]
 n = len(p)
-import math
 kx = math.ceil(math.sqrt(n_target / n))
 ky = math.ceil(n_target / (n * kx))
+tiles = pd.concat([p.assign(x=p.x + i * width, y=p.y + j * height) for i in range(kx) for j in range(ky)])
+# down to n_target by taking off the top layer, which leaves the rest as it lay
+tiles = tiles.sort_values("y").iloc[:n_target]
 big = YadeEngine(model, dt=1e-6, gravity=9.81, damping=0.2)
-xs, ys, rs = [], [], []
-for i in range(kx):
-    for j in range(ky):
-        xs += list(p["x"] + i * width)
-        ys += list(p["y"] + j * height)
-        rs += list(p["radius"])
-big.add_disks(xs, ys, rs)
+big.add_disks(list(tiles.x), list(tiles.y), list(tiles.radius))
 big.add_wall("bottom", 0.0)
 big.add_wall("left", 0.0)
 big.add_wall("right", kx * width)
-big.add_wall("top", ky * height + 2e-3)
 big.start()
-big.run(2000)  # the seams between tiles settle; contacts per disk are those of the tile
+# fresh contacts carry no shear force or rolling moment, so the copies first lose
+# contacts and then settle again: run until the contact count stops changing
+counts = []
+while True:
+    big.run(2000)
+    counts.append(int(big.O.interactions.countReal()))
+    if len(counts) >= 4 and max(counts[-4:]) - min(counts[-4:]) < 0.01 * counts[-1] or len(counts) >= 40:
+        break
 big.save(dest)
-print(json.dumps(dict(n=len(rs), tiles=f"{{kx}} x {{ky}}", contacts=int(big.O.interactions.countReal()))))
+print(json.dumps(dict(n=len(tiles), tiles=f"{{kx}} x {{ky}}", contacts=counts[-1], settle_steps=2000 * len(counts),
+                      source_contacts_per_disk=len(c) / n, contacts_per_disk=counts[-1] / len(tiles),
+                      history=counts)))
 """
 
 
 def tiled_packing(src_folder: str, n_target: int) -> tuple:
-    """A packing of about n_target disks made by tiling a settled smaller one k x k
-    times: the full study's size without its hours of deposition, for step costs."""
-    dest = os.path.join(WORK, f"tiled-{n_target}.yade.gz")
+    """A settled packing of n_target disks made by tiling a settled smaller one (the
+    deposited n=5000 packing 2 x 2 is 204 x 163 mm, the study's box) and letting the
+    copies settle together: the study's size without its day of deposition."""
+    dest = os.path.join(WORK, f"tiled-{n_target}-from-{os.path.basename(src_folder)}.yade.gz")
     info = dest + ".json"
     if not os.path.exists(info):
-        src = src_folder
         code = _code(TILE_SCRIPT)
-        r = subprocess.run([PY, "-c", code, src, str(n_target), dest], capture_output=True, text=True,
+        r = subprocess.run([PY, "-c", code, src_folder, str(n_target), dest], capture_output=True, text=True,
                            env=dict(os.environ, OMP_NUM_THREADS="1"))
         if r.returncode != 0:
             raise SystemExit(f"bench: tiling failed: {r.stderr[-2000:]}")
-        with open(info, "w") as f:
+        with open(info + ".tmp", "w") as f:
             f.write(r.stdout.strip().splitlines()[-1])
+        os.replace(info + ".tmp", info)
     return dest, json.load(open(info))
 
 
@@ -229,107 +279,152 @@ def machine() -> str:
             f"unless said")
 
 
+def last_scene(folder: str) -> str:
+    ck = os.path.join(folder, "checkpoint")
+    return os.path.join(ck, sorted(f for f in os.listdir(ck) if f.startswith("scene-"))[-1])
+
+
+def law_rates(scene: str, steps: int, reps: int) -> tuple:
+    """Steps/s of the three laws on one packing, alternated, medians of reps."""
+    res = {m: [] for m in ("exact", "stock", "none")}
+    for _ in range(reps):
+        for m in res:
+            res[m].append(step_rate(m, scene, steps))
+    rate = {m: statistics.median(r["steps"] / r["wall"] for r in v) for m, v in res.items()}
+    share = statistics.median(r["engines"].get("rollingStiffness", 0) / r["wall"] for r in res["exact"])
+    return rate, share, res["exact"][0]["contacts"]
+
+
+def power_fit(ns, values, n_new):
+    """values ~ c * n**p fitted on logs; returns (value at n_new, p)."""
+    p, logc = np.polyfit(np.log(ns), np.log(values), 1)
+    return float(np.exp(logc) * n_new ** p), float(p)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="n = 500 only, fewer steps")
-    ap.add_argument("--sizes", default=None)
+    ap.add_argument("--sizes", default=None, help="comma-separated N of the real runs (default 500,1000,5000)")
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--full", type=int, default=0, metavar="N",
-                    help="also the law's cost on a tiled packing of about N disks (19186: the study)")
+                    help="also the study's size: a settled packing of N disks tiled from the largest size, "
+                         "and a real N-disk run measured for --partial-minutes (19186: the study)")
+    ap.add_argument("--partial-minutes", type=float, default=40.0,
+                    help="with --full: the minutes of the real full-size run measured (default 40)")
+    ap.add_argument("--partial-only", action="store_true",
+                    help="with --full: only make (or keep) the full-size partial run, then stop")
     a = ap.parse_args()
-    sizes = [int(s) for s in (a.sizes or ("500" if a.quick else "500,1000")).split(",")]
+    if a.partial_only:
+        if not a.full:
+            raise SystemExit("bench: --partial-only needs --full N")
+        print(json.dumps(partial_run(a.full, a.partial_minutes, 1e-6), indent=1))
+        return
+    sizes = sorted(int(s) for s in (a.sizes or ("500" if a.quick else "500,1000,5000")).split(","))
+    if any(n <= 0 for n in sizes) or a.reps < 1:
+        raise SystemExit("bench: sizes and --reps must be positive")
     steps = 1000 if a.quick else 3000
     os.makedirs(WORK, exist_ok=True)
+    t_start = time.time()
     rows, md = [], ["# rollpack benchmarks", "", f"Machine: {machine()}.", "",
                     f"Command: `/usr/bin/python3 bench/bench.py {' '.join(sys.argv[1:])}`; every ratio is the "
                     f"median of {a.reps} alternated repetitions on the same packing.", ""]
+    # the real runs first: their packings are the fixtures, their records sections 3 and 4
+    folders = {n: packing(n, 1e-6) for n in sizes}
+    partial = partial_run(a.full, a.partial_minutes, 1e-6) if a.full else None
+
     md += ["## 1. The law's cost (steps per second on a settled packing)", "",
            "| N | contacts | (a) exact kr | (b) stock rolling | (c) no moments | (a)/(b) | (b)/(c) | kr pass share of (a) |",
            "|---|---|---|---|---|---|---|---|"]
-    md_threads = []
+    md_threads, law = [], {}
     for n in sizes:
-        folder = packing(n, 1e-6)
-        scene = os.path.join(folder, "checkpoint")
-        ckpts = sorted(f for f in os.listdir(scene) if f.startswith("scene-"))
-        scene = os.path.join(scene, ckpts[-1])
-        res = {m: [] for m in ("exact", "stock", "none")}
-        for _ in range(a.reps):
-            for m in res:
-                res[m].append(step_rate(m, scene, steps))
-        rate = {m: statistics.median(r["steps"] / r["wall"] for r in v) for m, v in res.items()}
-        share = statistics.median(r["engines"].get("rollingStiffness", 0) / r["wall"] for r in res["exact"])
-        contacts = res["exact"][0]["contacts"]
+        scene = last_scene(folders[n])
+        n_steps = max(300, int(steps * min(1.0, 1000 / n)))  # a few seconds of each variant
+        rate, share, contacts = law_rates(scene, n_steps, a.reps)
+        law[n] = dict(rate=rate, contacts=contacts)
         md.append(f"| {n} | {contacts} | {rate['exact']:.0f} | {rate['stock']:.0f} | {rate['none']:.0f} | "
                   f"{rate['exact'] / rate['stock']:.2f} | {rate['stock'] / rate['none']:.2f} | {share:.0%} |")
-        for m in res:
+        for m in rate:
             rows.append(dict(section="law", n=n, variant=m, steps_per_s=rate[m], contacts=contacts))
-        # what one more contact costs per step (moment law and kr pass), for the projection
-        per_contact = (1 / rate["exact"] - 1 / rate["none"]) / contacts
-        contacts_per_disk = contacts / n
-        # threads, on the same packing
         thr = {t: [] for t in (1, 2, "2x1")}
         for _ in range(a.reps):
             for t in (1, 2):
-                r = step_rate("exact", scene, steps, threads=t)
+                r = step_rate("exact", scene, n_steps, threads=t)
                 thr[t].append(r["steps"] / r["wall"])
-            thr["2x1"].append(two_jobs_rate(scene, steps))
-        rows.append(dict(section="threads", n=n, variant="j1", steps_per_s=statistics.median(thr[1])))
-        rows.append(dict(section="threads", n=n, variant="j2", steps_per_s=statistics.median(thr[2])))
+            thr["2x1"].append(two_jobs_rate(scene, n_steps))
         j1, j2, jj = (statistics.median(thr[k]) for k in (1, 2, "2x1"))
-        rows.append(dict(section="threads", n=n, variant="two_j1_jobs_total", steps_per_s=jj))
+        rows += [dict(section="threads", n=n, variant="j1", steps_per_s=j1),
+                 dict(section="threads", n=n, variant="j2", steps_per_s=j2),
+                 dict(section="threads", n=n, variant="two_j1_jobs_total", steps_per_s=jj)]
         md_threads.append(f"| {n} | {j1:.0f} | {j2:.0f} | {j2 / j1:.2f} | {jj:.0f} | {jj / j2:.2f} |")
     if a.full:
-        scene, info = tiled_packing(os.path.join(WORK, f"pack-n{sizes[-1]}"), a.full)
-        res = {m: [] for m in ("exact", "stock", "none")}
-        for _ in range(a.reps):
-            for m in res:
-                res[m].append(step_rate(m, scene, max(100, steps // 10)))
-        rate = {m: statistics.median(r["steps"] / r["wall"] for r in v) for m, v in res.items()}
-        share = statistics.median(r["engines"].get("rollingStiffness", 0) / r["wall"] for r in res["exact"])
-        md.append(f"| {info['n']} (tiled {info['tiles']} x n={sizes[-1]}) | {res['exact'][0]['contacts']} | "
+        scene, info = tiled_packing(folders[sizes[-1]], a.full)
+        rate, share, contacts = law_rates(scene, max(100, steps // 10), a.reps)
+        law[a.full] = dict(rate=rate, contacts=contacts)
+        md.append(f"| {info['n']} (n={sizes[-1]} tiled {info['tiles']}, settled again) | {contacts} | "
                   f"{rate['exact']:.1f} | {rate['stock']:.1f} | {rate['none']:.1f} | "
                   f"{rate['exact'] / rate['stock']:.2f} | {rate['stock'] / rate['none']:.2f} | {share:.0%} |")
-        for m in res:
-            rows.append(dict(section="law_full", n=info["n"], variant=m, steps_per_s=rate[m]))
-        full_rate = rate["exact"]
-        full_contacts = res["exact"][0]["contacts"]
+        for m in rate:
+            rows.append(dict(section="law_full", n=info["n"], variant=m, steps_per_s=rate[m], contacts=contacts))
     md += ["", "(a) is what every rollpack run uses. (a)/(b) is the price of the exact per-contact rolling "
-           "stiffness: without a compiled plugin it is a Python pass over the contacts every step.", ""]
-    md += ["## 2. Threads (exact mode)", "",
+           "stiffness: without a compiled plugin it is a Python pass over the contacts every step. The "
+           "packings are the real runs' final states (top wall held still); each variant runs the same "
+           "engines on the same state."]
+    if a.full:
+        md += ["", f"The {info['n']}-disk packing is the deposited n={sizes[-1]} packing copied {info['tiles']}, "
+               f"the top layer taken off down to {info['n']} disks, and settled again under gravity "
+               f"({info['settle_steps']} steps, until the contact count changed < 1 % over 8000 steps): "
+               f"{info['contacts_per_disk']:.2f} contacts per disk against the source's "
+               f"{info['source_contacts_per_disk']:.2f}. Copies start with no shear force or rolling moment "
+               f"in their contacts, so they first lose some and then settle."]
+    md += ["", "## 2. Threads (exact mode)", "",
            "| N | one job -j1 | one job -j2 | j2/j1 | two -j1 jobs at once (total) | two -j1 jobs / one -j2 job |",
            "|---|---|---|---|---|---|"]
     md += md_threads
     md += ["", "Steps per second. The last column is the sweep question: on a machine's cores, several "
            "one-thread jobs (what `make sweep` runs) against one job using all of them.", ""]
+
     md += ["## 3. The scenario's own cost (share of a real run's wall time)", "",
            "| N | kr pass (exact law) | everything else rollpack adds (samples, steady test, progress, "
            "checkpoints) | YADE's engines |", "|---|---|---|---|"]
-    for n in sizes:
-        s = json.load(open(os.path.join(WORK, f"pack-n{n}", "summary.json")))
+    recs = [(n, json.load(open(os.path.join(folders[n], "summary.json")))) for n in sizes]
+    if partial:
+        recs.append((f"{a.full} (partial run, {partial['phase']})",
+                     dict(seconds_in_engine=partial["seconds_in_engine"],
+                          seconds_outside_engine=partial["seconds_outside_engine"],
+                          seconds_in_kr_pass=partial["seconds_in_kr_pass"])))
+    for n, s in recs:
         if "seconds_in_engine" not in s:
             md.append(f"| {n} | not recorded (packing made before rollpack recorded it) | | |")
             continue
         total = s["seconds_in_engine"] + s["seconds_outside_engine"]
         kr, rest = s["seconds_in_kr_pass"] / total, s["seconds_outside_engine"] / total
         md.append(f"| {n} | {kr:.1%} | {rest:.1%} | {1 - kr - rest:.1%} |")
-        rows.append(dict(section="scenario", n=n, variant="kr_pass_share", value=kr))
-        rows.append(dict(section="scenario", n=n, variant="other_share", value=rest))
-    md += ["", "## 4. Time to result (real runs at dt = 1e-6 s; the study's dt = 5e-7 s doubles every step count)",
-           "", "| N | phase | steps | simulated s |", "|---|---|---|---|"]
-    for n in sizes:
-        s = json.load(open(os.path.join(WORK, f"pack-n{n}", "summary.json")))
+        rows.append(dict(section="scenario", n=str(n).split()[0], variant="kr_pass_share", value=kr))
+        rows.append(dict(section="scenario", n=str(n).split()[0], variant="other_share", value=rest))
+    md += ["", "Target for all of it together: under 3 %. What rollpack adds around YADE (the first column "
+           "aside) meets it; the kr pass cannot while it is Python run every step (see section 5).", ""]
+
+    md += ["## 4. Time to result (real runs at dt = 1e-6 s; the study's dt = 5e-7 s doubles every step count)",
+           "", "| N | phase | steps | simulated s | wall s |", "|---|---|---|---|---|"]
+    phase_times = {}
+    for n, s in recs[:len(sizes)]:
         for ph, v in s["phases"].items():
-            md.append(f"| {n} | {ph} | {v['steps']} | {v['time']:.3f} |")
-        md.append(f"| {n} | **total** | {s['steps']} | {s['simulated_time']:.3f} "
-                  f"(wall {s['wall_clock_seconds']:.0f} s) |")
-        rows.append(dict(section="time", n=n, variant="total", steps=s["steps"], wall=s["wall_clock_seconds"]))
+            md.append(f"| {n} | {ph} | {v['steps']} | {v['time']:.3f} | |")
+            phase_times.setdefault(ph, []).append(v["time"])
+        md.append(f"| {n} | **total** | {s['steps']} | {s['simulated_time']:.3f} | {s['wall_clock_seconds']:.0f} |")
+        rows.append(dict(section="time", n=n, variant="total", steps=s["steps"], wall=s["wall_clock_seconds"],
+                         simulated_time=s["simulated_time"]))
+    if partial:
+        md.append(f"| {a.full} | partial: stopped in {partial['phase']} at ν = {partial['volume_fraction']:.3f}, "
+                  f"Z = {partial['coordination_number']:.2f} | {partial['steps']} | "
+                  f"{partial['simulated_time']:.3f} | {partial['wall_seconds']:.0f} |")
+        rows.append(dict(section="time", n=a.full, variant="partial", steps=partial["steps"],
+                         wall=partial["wall_seconds"], simulated_time=partial["simulated_time"]))
     md.append("")
-    # 5. making it faster, each change measured side by side against what it replaced
+
     md += ["## 5. Faster, same physics: each change against what it replaced", ""]
     n0 = sizes[0]
-    folder = os.path.join(WORK, f"pack-n{n0}", "checkpoint")
-    scene0 = os.path.join(folder, sorted(f for f in os.listdir(folder) if f.startswith("scene-"))[-1])
-    ps = run_json(PASS_SCRIPT, scene0, a.reps)
+    ps = run_json(PASS_SCRIPT, last_scene(folders[n0]), a.reps)
     md += [f"* **The kr pass** (n={n0}, {ps['contacts']} contacts): a list comprehension over "
            f"`O.interactions.all(True)` takes {ps['comprehension'] * 1e6:.0f} us against {ps['loop'] * 1e6:.0f} us "
            f"for the first version's for loop over `O.interactions`: {ps['loop'] / ps['comprehension']:.2f}x "
@@ -348,41 +443,54 @@ def main():
     for v in vr:
         rows.append(dict(section="faster", n=n0, variant=f"verlet_{-v:g}rmin", steps_per_s=vr[v]))
     md += ["* **The steady test, history and progress** already take under 1 % of a run (section 3): "
-           "nothing to gain there.", ""]
+           "nothing to gain there.",
+           "* **The kr pass must run every step to stay exact**: a contact's first moment acts at θ_r = 0, "
+           "its second already uses kr, so running the pass every k > 1 steps would give new contacts "
+           "k − 1 steps of a wrong moment. It stays every step; a compiled Ip2 functor is the way past it.", ""]
+
     if a.full:
-        ref = json.load(open(os.path.join(WORK, f"pack-n{sizes[-1]}", "summary.json")))
-        # simulated time of a phase grows like the fall time through the box, sqrt(H) ~ N**(1/4)
-        sim = ref["simulated_time"] * (a.full / sizes[-1]) ** 0.25
-        steps_full = sim / 5e-7
-        # the tiled packing loses contacts where its tiles meet; add back the cost of the
-        # contacts a settled packing of its size has (per-disk count and per-contact cost of n)
-        n_tiled = info["n"]
-        missing = max(0.0, contacts_per_disk * n_tiled - full_contacts)
-        step_s = (1 / full_rate + missing * per_contact) * a.full / n_tiled
-        per_run_h = steps_full * step_s / 3600
-        md += ["## 6. The full study, projected", "",
-               f"Projected, not measured end to end. One run of {a.full} disks at dt = 5e-7 s needs about "
-               f"{sim:.2f} s simulated (the n={sizes[-1]} run's {ref['simulated_time']:.3f} s scaled by "
-               f"(N/n)^(1/4), the growth of the fall time through the box) = {steps_full:.3g} steps. "
-               f"The tiled packing ran at {full_rate:.1f} steps/s with {full_contacts} contacts; a settled "
-               f"packing of that size has about {contacts_per_disk * n_tiled:.0f} (n={sizes[-1]}'s "
-               f"{contacts_per_disk:.2f} per disk), each costing {per_contact * 1e6:.2f} us per step "
-               f"(n={sizes[-1]}: exact against no moments). Adding them and scaling to {a.full} disks: "
-               f"{1 / step_s:.1f} steps/s, {per_run_h:.1f} h per run on one core.", "",
+        big = [n for n in sizes if n >= 1000] or sizes
+        sim, exps = {}, {}
+        for ph, ts in phase_times.items():
+            if len(big) >= 2:
+                sim[ph], exps[ph] = power_fit(big, [ts[sizes.index(n)] for n in big], a.full)
+            else:  # one size: the fall time through the box, sqrt(H) ~ N**(1/4)
+                sim[ph], exps[ph] = ts[-1] * (a.full / sizes[-1]) ** 0.25, 0.25
+        sim_total = sum(sim.values())
+        steps_full = sim_total / 5e-7
+        rate_full = law[a.full]["rate"]["exact"]
+        outside = partial["seconds_outside_engine"] / (partial["seconds_in_engine"] + partial["seconds_outside_engine"])
+        partial_rate = partial["steps"] / partial["seconds_in_engine"]
+        per_run_h = steps_full / rate_full / (1 - outside) / 3600
+        md += ["## 6. The full study, projected from measured parts", "",
+               f"One run of {a.full} disks at the study's dt = 5e-7 s. Simulated time per phase, fitted as "
+               f"c·N^p on the real runs of {', '.join(map(str, big))} disks and taken to N = {a.full}:", "",
+               "| phase | p | simulated s at N = %d |" % a.full, "|---|---|---|"]
+        md += [f"| {ph} | {exps[ph]:.2f} | {sim[ph]:.3f} |" for ph in sim]
+        md += ["", f"Total {sim_total:.3f} s simulated = {steps_full:.3g} steps. The settled {a.full}-disk "
+               f"packing steps at {rate_full:.1f} steps/s with the exact law (section 1); the real "
+               f"{a.full}-disk run, measured for {partial['wall_seconds'] / 60:.0f} min of its deposition, "
+               f"stepped at {partial_rate:.1f} steps/s while its disks were still falling and spent "
+               f"{outside:.1%} of its time outside YADE. At the settled rate plus that share: "
+               f"**{per_run_h:.1f} h per run on one core**.", "",
                f"* 21 runs on 2 cores (one-thread jobs, `make paper`): 11 rounds x {per_run_h:.1f} h = "
                f"{11 * per_run_h:.0f} h ({11 * per_run_h / 24:.1f} days);",
                f"* 21 runs on a 64-core cluster (`make sweep-slurm`, one task per row): one round, "
                f"{per_run_h:.1f} h;",
                f"* in core-hours: {21 * per_run_h:.0f}.", ""]
         rows.append(dict(section="projection", n=a.full, variant="hours_per_run", value=per_run_h))
+        rows.append(dict(section="projection", n=a.full, variant="steps_per_run", value=steps_full))
+    md.append(f"The benchmark took {(time.time() - t_start) / 60:.0f} min (packings already in bench/work/ "
+              f"are reused).")
     with open(os.path.join(HERE, "RESULTS.md.tmp"), "w") as f:
         f.write("\n".join(md) + "\n")
     os.replace(os.path.join(HERE, "RESULTS.md.tmp"), os.path.join(HERE, "RESULTS.md"))
     keys = sorted({k for r in rows for k in r})
-    with open(os.path.join(HERE, "results.csv"), "w", newline="") as f:
+    with open(os.path.join(HERE, "results.csv.tmp"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
+    os.replace(os.path.join(HERE, "results.csv.tmp"), os.path.join(HERE, "results.csv"))
     print("\n".join(md))
 
 
