@@ -43,3 +43,49 @@ def test_bad_arguments_are_refused_before_any_run(args, words, tmp_path):
     r = subprocess.run(["/usr/bin/python3", BENCH, *args], capture_output=True, text=True, timeout=60)
     assert r.returncode != 0
     assert words in r.stderr
+
+
+def test_report_from_given_measurements(bench, tmp_path, monkeypatch):
+    """main() on stand-in measurements: every section is written, and the projection
+    is the fitted law's own arithmetic (phase times exactly c * N**p)."""
+    p_of = {"deposition": 0.25, "deposition_equilibrium": 0.0, "compression": 0.5, "compression_equilibrium": 0.0}
+    folders = {}
+    for n in (500, 1000, 5000):
+        f = tmp_path / f"pack-n{n}"
+        (f / "checkpoint").mkdir(parents=True)
+        (f / "checkpoint" / "scene-000000000001.yade.gz").write_text("")
+        phases = {ph: dict(steps=int(0.01 * n ** p / 1e-6), time=0.01 * n ** p, converged=True)
+                  for ph, p in p_of.items()}
+        s = dict(phases=phases, steps=sum(v["steps"] for v in phases.values()),
+                 simulated_time=sum(v["time"] for v in phases.values()), wall_clock_seconds=100.0,
+                 seconds_in_engine=90.0, seconds_outside_engine=1.0, seconds_in_kr_pass=40.0)
+        (f / "summary.json").write_text(__import__("json").dumps(s))
+        folders[n] = str(f)
+    rate = {"exact": 10.0, "stock": 20.0, "none": 40.0}
+    monkeypatch.setattr(bench, "HERE", str(tmp_path))
+    monkeypatch.setattr(bench, "WORK", str(tmp_path))
+    monkeypatch.setattr(bench, "packing", lambda n, dt: folders[n])
+    monkeypatch.setattr(bench, "partial_run", lambda n, m, dt: dict(
+        phase="deposition", steps=1000, simulated_time=1e-3, wall_seconds=200.0, seconds_in_engine=198.0,
+        seconds_outside_engine=2.0, seconds_in_kr_pass=50.0, volume_fraction=0.5, coordination_number=1.0))
+    monkeypatch.setattr(bench, "law_rates", lambda scene, steps, reps: (rate, 0.5, 1234))
+    monkeypatch.setattr(bench, "step_rate", lambda mode, scene, steps, threads=1: dict(steps=steps, wall=1.0))
+    monkeypatch.setattr(bench, "two_jobs_rate", lambda scene, steps: 2.0 * steps)
+    monkeypatch.setattr(bench, "tiled_packing", lambda src, n: ("scene", dict(
+        n=n, tiles="2 x 2", settle_steps=8000, contacts_per_disk=1.6, source_contacts_per_disk=1.62)))
+    monkeypatch.setattr(bench, "run_json", lambda script, *a: dict(loop=2.0, comprehension=1.0, contacts=10)
+                        if "comprehension" in script else dict(rate=100.0))
+    monkeypatch.setattr("sys.argv", ["bench.py", "--full", "19186"])
+    bench.main()
+    md = (tmp_path / "RESULTS.md").read_text()
+    for head in ("## 1.", "## 2.", "## 3.", "## 4.", "## 5.", "## 6."):
+        assert head in md
+    sim = sum(0.01 * 19186 ** p for p in p_of.values())
+    steps = sim / 5e-7
+    hours = steps / rate["exact"] / (1 - 2.0 / 200.0) / 3600
+    import pandas as pd
+    res = pd.read_csv(tmp_path / "results.csv")
+    proj = res[(res.section == "projection")].set_index("variant")["value"]
+    assert proj["steps_per_run"] == pytest.approx(steps, rel=1e-9)
+    assert proj["hours_per_run"] == pytest.approx(hours, rel=1e-9)
+    assert f"{hours:.1f} h per run" in md
