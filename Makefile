@@ -61,9 +61,11 @@ sweep-slurm: setup
 paper: setup
 	$(PY) scripts/sweep.py params/paper.table runs/paper --jobs $(JOBS)
 
-# benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv)
+# benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv).
+# From a clean checkout about 3 h on 2 cores: real runs of 500, 1,000 and 5,000 disks
+# and 30 min of a real 19,186-disk run; packings in bench/work/ are reused after that.
 bench: setup
-	$(PY) bench/bench.py --full 19186
+	$(PY) bench/bench.py --sizes 500,1000,5000 --full 19186 --partial-minutes 30
 
 bench-quick: setup
 	$(PY) bench/bench.py --quick

@@ -141,65 +141,6 @@ def step_rate(mode: str, scene: str, steps: int, threads: int = 1) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-TILE_SCRIPT = r"""
-import sys, json, math
-sys.path[:0] = [{scripts!r}, {law!r}]
-import rollpack_law as law
-from rollpack.engine import YadeEngine
-import pandas as pd
-src, n_target, dest = sys.argv[1], int(sys.argv[2]), sys.argv[3]
-model = law.ContactModel.study(b=0.05, mu=0.36)
-# the deposited state (gravity only): a compressed state, freed of its top wall,
-# would spring apart
-p = pd.read_csv(src + "/deposited/particles.csv")
-c = pd.read_csv(src + "/deposited/contacts.csv")
-summ = json.load(open(src + "/deposited/summary.json"))
-width, height = summ["width"], summ["height"]
-n = len(p)
-kx = math.ceil(math.sqrt(n_target / n))
-ky = math.ceil(n_target / (n * kx))
-tiles = pd.concat([p.assign(x=p.x + i * width, y=p.y + j * height) for i in range(kx) for j in range(ky)])
-# down to n_target by taking off the top layer, which leaves the rest as it lay
-tiles = tiles.sort_values("y").iloc[:n_target]
-big = YadeEngine(model, dt=1e-6, gravity=9.81, damping=0.2)
-big.add_disks(list(tiles.x), list(tiles.y), list(tiles.radius))
-big.add_wall("bottom", 0.0)
-big.add_wall("left", 0.0)
-big.add_wall("right", kx * width)
-big.start()
-# fresh contacts carry no shear force or rolling moment, so the copies first lose
-# contacts and then settle again: run until the contact count stops changing
-counts = []
-while True:
-    big.run(2000)
-    counts.append(int(big.O.interactions.countReal()))
-    if len(counts) >= 4 and max(counts[-4:]) - min(counts[-4:]) < 0.01 * counts[-1] or len(counts) >= 40:
-        break
-big.save(dest)
-print(json.dumps(dict(n=len(tiles), tiles=f"{{kx}} x {{ky}}", contacts=counts[-1], settle_steps=2000 * len(counts),
-                      source_contacts_per_disk=len(c) / n, contacts_per_disk=counts[-1] / len(tiles),
-                      history=counts)))
-"""
-
-
-def tiled_packing(src_folder: str, n_target: int) -> tuple:
-    """A settled packing of n_target disks made by tiling a settled smaller one (the
-    deposited n=5000 packing 2 x 2 is 204 x 163 mm, the study's box) and letting the
-    copies settle together: the study's size without its day of deposition."""
-    dest = os.path.join(WORK, f"tiled-{n_target}-from-{os.path.basename(src_folder)}.yade.gz")
-    info = dest + ".json"
-    if not os.path.exists(info):
-        code = _code(TILE_SCRIPT)
-        r = subprocess.run([PY, "-c", code, src_folder, str(n_target), dest], capture_output=True, text=True,
-                           env=dict(os.environ, OMP_NUM_THREADS="1"))
-        if r.returncode != 0:
-            raise SystemExit(f"bench: tiling failed: {r.stderr[-2000:]}")
-        with open(info + ".tmp", "w") as f:
-            f.write(r.stdout.strip().splitlines()[-1])
-        os.replace(info + ".tmp", info)
-    return dest, json.load(open(info))
-
-
 PASS_SCRIPT = r"""
 import sys, json, time, statistics
 sys.path[:0] = [{scripts!r}, {law!r}]
@@ -307,8 +248,8 @@ def main():
     ap.add_argument("--sizes", default=None, help="comma-separated N of the real runs (default 500,1000,5000)")
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--full", type=int, default=0, metavar="N",
-                    help="also the study's size: a settled packing of N disks tiled from the largest size, "
-                         "and a real N-disk run measured for --partial-minutes (19186: the study)")
+                    help="also the study's size: a real N-disk run measured for --partial-minutes, and the "
+                         "law's cost on the state it reached (19186: the study)")
     ap.add_argument("--partial-minutes", type=float, default=40.0,
                     help="with --full: the minutes of the real full-size run measured (default 40)")
     ap.add_argument("--partial-only", action="store_true",
@@ -357,25 +298,20 @@ def main():
                  dict(section="threads", n=n, variant="two_j1_jobs_total", steps_per_s=jj)]
         md_threads.append(f"| {n} | {j1:.0f} | {j2:.0f} | {j2 / j1:.2f} | {jj:.0f} | {jj / j2:.2f} |")
     if a.full:
-        scene, info = tiled_packing(folders[sizes[-1]], a.full)
+        # the study's size: the real full-size run's own state where it was stopped
+        # (mid-deposition, so fewer contacts than settled; section 6 adds their cost back)
+        scene = last_scene(os.path.join(WORK, f"partial-n{a.full}"))
         rate, share, contacts = law_rates(scene, max(100, steps // 10), a.reps)
         law[a.full] = dict(rate=rate, contacts=contacts)
-        md.append(f"| {info['n']} (n={sizes[-1]} tiled {info['tiles']}, settled again) | {contacts} | "
-                  f"{rate['exact']:.1f} | {rate['stock']:.1f} | {rate['none']:.1f} | "
+        md.append(f"| {a.full} (the real run's state at t = {partial['simulated_time']:.3f} s, still settling) | "
+                  f"{contacts} | {rate['exact']:.1f} | {rate['stock']:.1f} | {rate['none']:.1f} | "
                   f"{rate['exact'] / rate['stock']:.2f} | {rate['stock'] / rate['none']:.2f} | {share:.0%} |")
         for m in rate:
-            rows.append(dict(section="law_full", n=info["n"], variant=m, steps_per_s=rate[m], contacts=contacts))
+            rows.append(dict(section="law_full", n=a.full, variant=m, steps_per_s=rate[m], contacts=contacts))
     md += ["", "(a) is what every rollpack run uses. (a)/(b) is the price of the exact per-contact rolling "
            "stiffness: without a compiled plugin it is a Python pass over the contacts every step. The "
            "packings are the real runs' final states (top wall held still); each variant runs the same "
            "engines on the same state."]
-    if a.full:
-        md += ["", f"The {info['n']}-disk packing is the deposited n={sizes[-1]} packing copied {info['tiles']}, "
-               f"the top layer taken off down to {info['n']} disks, and settled again under gravity "
-               f"({info['settle_steps']} steps, until the contact count changed < 1 % over 8000 steps): "
-               f"{info['contacts_per_disk']:.2f} contacts per disk against the source's "
-               f"{info['source_contacts_per_disk']:.2f}. Copies start with no shear force or rolling moment "
-               f"in their contacts, so they first lose some and then settle."]
     md += ["", "## 2. Threads (exact mode)", "",
            "| N | one job -j1 | one job -j2 | j2/j1 | two -j1 jobs at once (total) | two -j1 jobs / one -j2 job |",
            "|---|---|---|---|---|---|"]
@@ -458,7 +394,11 @@ def main():
                 sim[ph], exps[ph] = ts[-1] * (a.full / sizes[-1]) ** 0.25, 0.25
         sim_total = sum(sim.values())
         steps_full = sim_total / 5e-7
-        rate_full = law[a.full]["rate"]["exact"]
+        ref = law[sizes[-1]]
+        per_contact = (1 / ref["rate"]["exact"] - 1 / ref["rate"]["none"]) / ref["contacts"]
+        settled_contacts = ref["contacts"] / sizes[-1] * a.full
+        missing = max(0.0, settled_contacts - law[a.full]["contacts"])
+        rate_full = 1 / (1 / law[a.full]["rate"]["exact"] + missing * per_contact)
         outside = partial["seconds_outside_engine"] / (partial["seconds_in_engine"] + partial["seconds_outside_engine"])
         partial_rate = partial["steps"] / partial["seconds_in_engine"]
         per_run_h = steps_full / rate_full / (1 - outside) / 3600
@@ -467,8 +407,12 @@ def main():
                f"c·N^p on the real runs of {', '.join(map(str, big))} disks and taken to N = {a.full}:", "",
                "| phase | p | simulated s at N = %d |" % a.full, "|---|---|---|"]
         md += [f"| {ph} | {exps[ph]:.2f} | {sim[ph]:.3f} |" for ph in sim]
-        md += ["", f"Total {sim_total:.3f} s simulated = {steps_full:.3g} steps. The settled {a.full}-disk "
-               f"packing steps at {rate_full:.1f} steps/s with the exact law (section 1); the real "
+        md += ["", f"Total {sim_total:.3f} s simulated = {steps_full:.3g} steps. The {a.full}-disk state of "
+               f"section 1 steps at {law[a.full]['rate']['exact']:.1f} steps/s with the exact law and "
+               f"{law[a.full]['contacts']} contacts; settled, it will have about {settled_contacts:.0f} "
+               f"(n={sizes[-1]}'s {ref['contacts'] / sizes[-1]:.2f} per disk), each costing "
+               f"{per_contact * 1e6:.2f} us per step (n={sizes[-1]}: exact against no moments), which "
+               f"gives {rate_full:.1f} steps/s settled. The real "
                f"{a.full}-disk run, measured for {partial['wall_seconds'] / 60:.0f} min of its deposition, "
                f"stepped at {partial_rate:.1f} steps/s while its disks were still falling and spent "
                f"{outside:.1%} of its time outside YADE. At the settled rate plus that share: "

@@ -62,6 +62,8 @@ def test_report_from_given_measurements(bench, tmp_path, monkeypatch):
         (f / "summary.json").write_text(__import__("json").dumps(s))
         folders[n] = str(f)
     rate = {"exact": 10.0, "stock": 20.0, "none": 40.0}
+    (tmp_path / "partial-n19186" / "checkpoint").mkdir(parents=True)
+    (tmp_path / "partial-n19186" / "checkpoint" / "scene-000000000001.yade.gz").write_text("")
     monkeypatch.setattr(bench, "HERE", str(tmp_path))
     monkeypatch.setattr(bench, "WORK", str(tmp_path))
     monkeypatch.setattr(bench, "packing", lambda n, dt: folders[n])
@@ -71,8 +73,7 @@ def test_report_from_given_measurements(bench, tmp_path, monkeypatch):
     monkeypatch.setattr(bench, "law_rates", lambda scene, steps, reps: (rate, 0.5, 1234))
     monkeypatch.setattr(bench, "step_rate", lambda mode, scene, steps, threads=1: dict(steps=steps, wall=1.0))
     monkeypatch.setattr(bench, "two_jobs_rate", lambda scene, steps: 2.0 * steps)
-    monkeypatch.setattr(bench, "tiled_packing", lambda src, n: ("scene", dict(
-        n=n, tiles="2 x 2", settle_steps=8000, contacts_per_disk=1.6, source_contacts_per_disk=1.62)))
+
     monkeypatch.setattr(bench, "run_json", lambda script, *a: dict(loop=2.0, comprehension=1.0, contacts=10)
                         if "comprehension" in script else dict(rate=100.0))
     monkeypatch.setattr("sys.argv", ["bench.py", "--full", "19186"])
@@ -82,7 +83,9 @@ def test_report_from_given_measurements(bench, tmp_path, monkeypatch):
         assert head in md
     sim = sum(0.01 * 19186 ** p for p in p_of.values())
     steps = sim / 5e-7
-    hours = steps / rate["exact"] / (1 - 2.0 / 200.0) / 3600
+    per_contact = (1 / rate["exact"] - 1 / rate["none"]) / 1234
+    settled_rate = 1 / (1 / rate["exact"] + (1234 / 5000 * 19186 - 1234) * per_contact)
+    hours = steps / settled_rate / (1 - 2.0 / 200.0) / 3600
     import pandas as pd
     res = pd.read_csv(tmp_path / "results.csv")
     proj = res[(res.section == "projection")].set_index("variant")["value"]
