@@ -62,7 +62,7 @@ paper: setup
 	$(PY) scripts/sweep.py params/paper.table runs/paper --jobs $(JOBS)
 
 # benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv).
-# From a clean checkout about 3 h on 2 cores: real runs of 500, 1,000 and 5,000 disks
+# From a clean checkout about 2.5 h on 2 cores: real runs of 500, 1,000 and 5,000 disks
 # and 30 min of a real 19,186-disk run; packings in bench/work/ are reused after that.
 bench: setup
 	$(PY) bench/bench.py --sizes 500,1000,5000 --full 19186 --partial-minutes 30
