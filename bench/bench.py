@@ -424,8 +424,8 @@ def main():
                f"* in core-hours: {21 * per_run_h:.0f}.", ""]
         rows.append(dict(section="projection", n=a.full, variant="hours_per_run", value=per_run_h))
         rows.append(dict(section="projection", n=a.full, variant="steps_per_run", value=steps_full))
-    md.append(f"The benchmark took {(time.time() - t_start) / 60:.0f} min (packings already in bench/work/ "
-              f"are reused).")
+    md.append(f"The benchmark took {(time.time() - t_start) / 60:.0f} min (runs already in bench/work/ "
+              f"are reused, new ones kept there).")
     with open(os.path.join(HERE, "RESULTS.md.tmp"), "w") as f:
         f.write("\n".join(md) + "\n")
     os.replace(os.path.join(HERE, "RESULTS.md.tmp"), os.path.join(HERE, "RESULTS.md"))
