@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """rollpack's benchmarks: ratios measured side by side in one run on one machine.
 
-    /usr/bin/python3 bench/bench.py [--quick] [--sizes 1000,5000] [--reps 3]
+    /usr/bin/python3 bench/bench.py [--quick] [--sizes 500,1000,5000] [--reps 3]
+                                    [--full 19186 [--partial-minutes 30] [--partial-only]]
 
 Writes bench/RESULTS.md and bench/results.csv. Every comparison alternates its
 variants on the same packing (A B C A B C ...) and reports the median of the
@@ -14,7 +15,10 @@ repetitions; nothing here is a test and nothing asserts a time.
    real run (sampling, steady test, progress, checkpoints) and in the kr pass;
 3. time to result: steps and wall time of each phase of real runs;
 4. threads: one thread against two (-j2) for one job, and two one-thread jobs
-   against one two-thread job.
+   against one two-thread job;
+5. each speed-up against what it replaced;
+6. with --full N: a real N-disk run measured for a fixed wall time, the law's cost
+   on its state, and the full study projected from those parts.
 """
 import argparse
 import csv
