@@ -22,6 +22,7 @@ repetitions; nothing here is a test and nothing asserts a time.
 """
 import argparse
 import csv
+import io
 import json
 import os
 import platform
@@ -38,6 +39,15 @@ sys.path[:0] = [os.path.join(ROOT, "scripts"), os.path.join(ROOT, "yade-law")]
 PY = "/usr/bin/python3"
 WORK = os.path.join(HERE, "work")
 
+from rollpack.export import atomic_write_text, write_json  # noqa: E402  (needs the path above)
+from rollpack.runfolder import RunFolder  # noqa: E402
+
+
+def pack_command(n: int, dt: float, out: str, *extra: str) -> list:
+    """The real run every benchmark fixture comes from (b = 0.05, mu = 0.36, seed 1)."""
+    return [PY, os.path.join(ROOT, "scripts", "pack.py"), f"n={n}", "b=0.05", "mu=0.36", "seed=1", f"dt={dt}",
+            f"out={out}", "progress_interval=60", *extra]
+
 
 def packing(n: int, dt: float) -> str:
     """A settled packing of n disks (b = 0.05, mu = 0.36): the protocol's own
@@ -47,8 +57,7 @@ def packing(n: int, dt: float) -> str:
         return out
     # a full run gives the timing of every phase too (section 3)
     t0 = time.time()
-    r = subprocess.run([PY, os.path.join(ROOT, "scripts", "pack.py"), f"n={n}", "b=0.05", "mu=0.36", "seed=1",
-                        f"dt={dt}", f"out={out}", "progress_interval=60"], capture_output=True, text=True,
+    r = subprocess.run(pack_command(n, dt, out), capture_output=True, text=True,
                        env=dict(os.environ, OMP_NUM_THREADS="1"))
     if r.returncode != 0:
         raise SystemExit(f"bench: packing n={n} failed:\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
@@ -65,24 +74,24 @@ def partial_run(n: int, minutes: float, dt: float) -> dict:
     done = os.path.join(out, "partial.json")
     if os.path.exists(done):
         return json.load(open(done))
-    state_path = os.path.join(out, "checkpoint", "state.json")
+    folder = RunFolder(out)
     log_path = os.path.join(WORK, f"partial-n{n}.log")
     t0 = time.time()
     with open(log_path, "a") as logf:
-        proc = subprocess.Popen([PY, os.path.join(ROOT, "scripts", "pack.py"), f"n={n}", "b=0.05", "mu=0.36",
-                                 "seed=1", f"dt={dt}", f"out={out}", "progress_interval=60",
-                                 "checkpoint_interval=300"], stdout=logf, stderr=subprocess.STDOUT,
-                                env=dict(os.environ, OMP_NUM_THREADS="1"))
+        proc = subprocess.Popen(pack_command(n, dt, out, "checkpoint_interval=300"), stdout=logf,
+                                stderr=subprocess.STDOUT, env=dict(os.environ, OMP_NUM_THREADS="1"))
         # stop at a checkpoint past the budget, so the record is rollpack's own, whole
         while proc.poll() is None:
             time.sleep(10)
-            if os.path.exists(state_path):
-                st = json.load(open(state_path))
-                if st.get("wall_seconds", 0.0) >= minutes * 60:
-                    break
+            ck = folder.load_checkpoint()
+            if ck and ck[0].get("wall_seconds", 0.0) >= minutes * 60:
+                break
         proc.kill()
         proc.wait()
-    st = json.load(open(state_path))
+    ck = folder.load_checkpoint()
+    if ck is None:
+        raise SystemExit(f"bench: the {n}-disk run left no checkpoint; see {log_path}")
+    st = ck[0]
     hist = st.get("history", [])
     rec = dict(n=n, dt=dt, phase=st["phase"], steps=hist[-1]["step"] if hist else 0,
                simulated_time=hist[-1]["time"] if hist else 0.0, wall_seconds=st["wall_seconds"],
@@ -92,9 +101,7 @@ def partial_run(n: int, minutes: float, dt: float) -> dict:
                volume_fraction=hist[-1]["volume_fraction"] if hist else None,
                coordination_number=hist[-1]["coordination_number"] if hist else None,
                total_seconds=time.time() - t0)
-    with open(done + ".tmp", "w") as f:
-        json.dump(rec, f, indent=1)
-    os.replace(done + ".tmp", done)
+    write_json(done, rec)
     return rec
 
 
@@ -225,8 +232,11 @@ def machine() -> str:
 
 
 def last_scene(folder: str) -> str:
-    ck = os.path.join(folder, "checkpoint")
-    return os.path.join(ck, sorted(f for f in os.listdir(ck) if f.startswith("scene-"))[-1])
+    """The scene of a run folder's last complete checkpoint."""
+    ck = RunFolder(folder).load_checkpoint()
+    if ck is None:
+        raise SystemExit(f"bench: {folder} has no complete checkpoint")
+    return ck[1]
 
 
 def law_rates(scene: str, steps: int, reps: int) -> tuple:
@@ -430,15 +440,12 @@ def main():
         rows.append(dict(section="projection", n=a.full, variant="steps_per_run", value=steps_full))
     md.append(f"The benchmark took {(time.time() - t_start) / 60:.0f} min (runs already in bench/work/ "
               f"are reused, new ones kept there).")
-    with open(os.path.join(HERE, "RESULTS.md.tmp"), "w") as f:
-        f.write("\n".join(md) + "\n")
-    os.replace(os.path.join(HERE, "RESULTS.md.tmp"), os.path.join(HERE, "RESULTS.md"))
-    keys = sorted({k for r in rows for k in r})
-    with open(os.path.join(HERE, "results.csv.tmp"), "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(os.path.join(HERE, "results.csv.tmp"), os.path.join(HERE, "results.csv"))
+    atomic_write_text(os.path.join(HERE, "RESULTS.md"), "\n".join(md) + "\n")
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=sorted({k for r in rows for k in r}))
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(os.path.join(HERE, "results.csv"), buf.getvalue())
     print("\n".join(md))
 
 

@@ -54,6 +54,7 @@ def test_report_from_given_measurements(bench, tmp_path, monkeypatch):
         f = tmp_path / f"pack-n{n}"
         (f / "checkpoint").mkdir(parents=True)
         (f / "checkpoint" / "scene-000000000001.yade.gz").write_text("")
+        (f / "checkpoint" / "state.json").write_text('{"scene": "scene-000000000001.yade.gz"}')
         phases = {ph: dict(steps=int(0.01 * n ** p / 1e-6), time=0.01 * n ** p, converged=True)
                   for ph, p in p_of.items()}
         s = dict(phases=phases, steps=sum(v["steps"] for v in phases.values()),
@@ -64,6 +65,7 @@ def test_report_from_given_measurements(bench, tmp_path, monkeypatch):
     rate = {"exact": 10.0, "stock": 20.0, "none": 40.0}
     (tmp_path / "partial-n19186" / "checkpoint").mkdir(parents=True)
     (tmp_path / "partial-n19186" / "checkpoint" / "scene-000000000001.yade.gz").write_text("")
+    (tmp_path / "partial-n19186" / "checkpoint" / "state.json").write_text('{"scene": "scene-000000000001.yade.gz"}')
     monkeypatch.setattr(bench, "HERE", str(tmp_path))
     monkeypatch.setattr(bench, "WORK", str(tmp_path))
     monkeypatch.setattr(bench, "packing", lambda n, dt: folders[n])
