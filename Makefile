@@ -3,7 +3,8 @@
 # the very first command on a fresh Debian 12 machine.
 
 PY      := /usr/bin/python3
-DEBS    := yade python3-yade python3-numpy python3-scipy python3-pandas python3-matplotlib python3-pytest
+DEBS    := yade python3-yade python3-numpy python3-scipy python3-pandas python3-matplotlib python3-pytest \
+           g++ python3-dev pybind11-dev
 # the small default packing of `make run`
 B       ?= 0.05
 MU      ?= 0.36
@@ -32,6 +33,24 @@ setup:
 	fi
 	@$(PY) -c "import numpy, scipy, pandas, matplotlib, pytest" \
 	  || { echo "rollpack: $(PY) cannot import the analysis packages"; exit 1; }
+	@$(MAKE) --no-print-directory native
+
+# the native engine: one shared module, rebuilt when its sources change. No -march=native and
+# no -ffast-math, and no contraction into multiply-adds: a checkpoint must resume identically on
+# any node, and the arithmetic must stay YADE's (../shared/yade-disk-step.md).
+NATIVE_SRC := native/engine.cpp native/bindings.cpp native/engine.hpp native/kernels.hpp
+NATIVE_SO  := native/build/rollpack_native$(shell $(PY)-config --extension-suffix 2>/dev/null || echo .so)
+NATIVE_VERSION = 1.0+$(shell cat $(NATIVE_SRC) | sha1sum | cut -c1-12)
+CXXFLAGS_NATIVE := -O2 -std=c++17 -fPIC -shared -fopenmp -ffp-contract=off -fno-fast-math -Wall
+
+.PHONY: native
+native: $(NATIVE_SO)
+
+$(NATIVE_SO): $(NATIVE_SRC)
+	@mkdir -p native/build
+	@echo "rollpack: building the native engine ($@)"
+	g++ $(CXXFLAGS_NATIVE) -DROLLPACK_NATIVE_VERSION='"$(NATIVE_VERSION)"' $$($(PY)-config --includes) \
+	  native/engine.cpp native/bindings.cpp -o $@.tmp && mv $@.tmp $@
 
 test: setup
 	$(PY) -m pytest -q

@@ -222,7 +222,9 @@ class DiskLaw:
 
     # -- engines --------------------------------------------------------------
 
-    def interaction_loop(self):
+    def interaction_loop(self, sorted_loop: bool = False):
+        """sorted_loop: visit contacts in (min id, max id) order, so that each body's forces are
+        summed in an order any engine can reproduce (the native engine's; bit-for-bit tests)."""
         y_ = self.y
         kn, ks = self.model.normal.kn, self.model.tangential.ks
         # without always_use_moment_law YADE applies moments to cohesive contacts only
@@ -234,7 +236,7 @@ class DiskLaw:
             [y_.Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(),
              y_.Ip2_FrictMat_FrictMat_FrictPhys(kn=y_.MatchMaker(algo="val", val=kn),
                                                 ks=y_.MatchMaker(algo="val", val=ks))],
-            laws, label="interactions")
+            laws, label="interactions", loopOnSortedInteractions=bool(sorted_loop))
 
     def stiffness_runner(self):
         """The engine that writes the exact kr into new contacts; it must run after
@@ -244,14 +246,15 @@ class DiskLaw:
         return self.y.PyRunner(command="__import__('rollpack_law').ACTIVE.assign_rolling_stiffness()",
                                iterPeriod=1, initRun=True, label="rollingStiffness")
 
-    def engines(self, gravity=(0.0, -9.81, 0.0), damping: float = 0.2, verlet_dist: float = -0.5, extra=()):
+    def engines(self, gravity=(0.0, -9.81, 0.0), damping: float = 0.2, verlet_dist: float = -0.5, extra=(),
+                sorted_loop: bool = False):
         """The full engine list: reset, collide, interact, `extra`, integrate, kr pass.
         Local damping spares gravity (dampGravity=False), as in the study."""
         y_ = self.y
         engines = [y_.ForceResetter(),
                    y_.InsertionSortCollider([y_.Bo1_Sphere_Aabb(), y_.Bo1_Wall_Aabb()], verletDist=verlet_dist,
                                             label="collider"),
-                   self.interaction_loop(), *extra,
+                   self.interaction_loop(sorted_loop), *extra,
                    y_.NewtonIntegrator(damping=damping, gravity=gravity, dampGravity=False, label="newton")]
         runner = self.stiffness_runner()
         if runner is not None:

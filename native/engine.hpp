@@ -1,0 +1,130 @@
+// rollpack native engine: 2-D disks between axis-aligned walls with the study's contact law.
+//
+// One step is the arithmetic of YADE 2023.02a's step for rollpack's setup, as set out in
+// ../shared/yade-disk-step.md: reset forces; visit every candidate pair in (min id, max id)
+// order (geometry, stiffness at creation, law); integrate (leapfrog with Cundall's local
+// damping, gravity damped or spared); move kinematic walls; servo the top wall. Forces are
+// summed per body in the same (min id, max id) order YADE uses with loopOnSortedInteractions,
+// whatever the thread count, so results do not depend on threads and can match YADE bit for bit.
+//
+// Bodies: disks have ids 0..n_disks-1 (added once), walls follow in the order they are added.
+// Units: SI. Angles of disks are held as unit quaternions (w, z) about the z axis.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "kernels.hpp"
+
+namespace rollpack {
+
+//! The contact model: linear springs, Coulomb friction, elastic rolling resistance; walls use
+//! the same springs, no friction, no moment.
+struct ContactModel {
+    double kn = 4.0e7;  //!< normal spring [N/m]
+    double ks = 1.0e7;  //!< tangential spring [N/m]
+    double mu = 0.36;   //!< Coulomb friction between disks [-]
+    double b = 0.0;     //!< rolling coefficient: kr = kn*(b*d_min)^2 [-]
+};
+
+//! The dynamics: time step, gravity along -y, local damping and whether it acts on gravity.
+struct Dynamics {
+    double dt = 5e-7;           //!< [s]
+    double gravity = 9.81;      //!< [m/s^2], along -y
+    double damping = 0.2;       //!< local damping coefficient [-]
+    bool damp_gravity = false;  //!< true: damping acts on the whole force; false: spares gravity
+};
+
+//! One candidate pair and, when real, its contact history. For a disk-disk pair i < j are the
+//! two disks (YADE's body 1, body 2); for a wall pair i is the disk and j the wall's id, and
+//! YADE's body 1 is the wall (the normal points from the wall to the disk).
+struct Contact {
+    int32_t i = 0, j = 0;
+    bool real = false;        //!< the pair has touched and not separated since
+    bool active = false;      //!< carried force in the last step
+    int64_t iter_made_real = -1;
+    double kn = 0, ks = 0, tan_phi = 0, kr = 0;  //!< fixed at creation
+    double fsx = 0, fsy = 0;                     //!< shear spring force on body 2 side convention of YADE
+    double nox = 0, noy = 0;                     //!< normal at the previous step
+    double q10w = 1, q10z = 0, q20w = 1, q20z = 0;  //!< orientations at creation (rolling reference)
+    // results of the last step (exported, and summed into the bodies)
+    double pen = 0, nx = 0, ny = 0, cx = 0, cy = 0, fn = 0, bending = 0;
+    double fx = 0, fy = 0;     //!< force on body 1 [N]
+    double t1 = 0, t2 = 0;     //!< torque terms of the force on body 1 and body 2 [N*m]
+    double mz = 0;             //!< rolling moment: -mz on body 1, +mz on body 2 [N*m]
+};
+
+struct Wall {
+    int axis = 1;            //!< 0: normal along x, 1: along y
+    double pos = 0;          //!< coordinate on the axis [m]
+    double vx = 0, vy = 0;   //!< kinematic velocity [m/s]
+    double fx = 0, fy = 0, t = 0;  //!< force and torque from the disks in the last step
+};
+
+class Engine {
+public:
+    Engine(ContactModel model, Dynamics dyn, double skin);
+
+    // building
+    void add_disks(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& r,
+                   const std::vector<double>& mass, const std::vector<double>& inertia);
+    int add_wall(int axis, double position);
+    void set_disk(int id, double x, double y, double qw, double qz, double vx, double vy, double w);
+    void set_blocked(int id, bool x, bool y, bool rot);
+    void set_wall_velocity(int wall_id, double vx, double vy);
+    void set_damp_gravity(bool on) { dyn_.damp_gravity = on; }
+    void start_servo(int wall_id, double force, double speed, int period);
+    void set_threads(int n);
+
+    // running
+    void run(int64_t steps);
+
+    // state
+    int n_disks() const { return int(x_.size()); }
+    int n_walls() const { return int(walls_.size()); }
+    int64_t iter() const { return iter_; }
+    double time() const { return time_; }
+    const ContactModel& model() const { return model_; }
+    const Dynamics& dynamics() const { return dyn_; }
+    double skin() const { return skin_; }
+    int64_t rebuilds() const { return rebuilds_; }
+    std::size_t n_candidates() const { return contacts_.size(); }
+    double elastic_energy() const;
+
+    // everything, for snapshots and checkpoints (public on purpose: the bindings copy it)
+    std::vector<double> x_, y_, vx_, vy_, qw_, qz_, w_, r_, m_, inertia_, fx_, fy_, t_;
+    std::vector<uint8_t> blocked_;  //!< bit 1: x, 2: y, 4: rotation
+    std::vector<Wall> walls_;
+    std::vector<Contact> contacts_;  //!< sorted by (i, j)
+    int64_t iter_ = 0;
+    double time_ = 0.0;
+    bool servo_on_ = false;
+    int servo_wall_ = -1, servo_period_ = 10;
+    int64_t servo_iter0_ = 0;
+    double servo_force_ = 0, servo_speed_ = 0;
+
+    //! After the state above was written from a checkpoint: drop derived data, rebuild on next step.
+    void invalidate() { need_rebuild_ = true; }
+
+private:
+    void step();
+    void rebuild();
+    bool must_rebuild() const;
+    void compute_disk_pair(Contact& c) const;
+    void compute_wall_pair(Contact& c) const;
+    void accumulate();
+    void integrate();
+
+    ContactModel model_;
+    Dynamics dyn_;
+    double skin_;
+    double tan_phi_;  //!< tan(atan(mu)), as YADE forms it from the friction angle
+    int threads_ = 1;
+    bool need_rebuild_ = true;
+    int64_t rebuilds_ = 0;
+    std::vector<double> xref_, yref_, wref_;
+    std::vector<int32_t> inc_start_, inc_;  //!< per body (disks then walls): incident pair indices, ascending
+};
+
+}  // namespace rollpack
