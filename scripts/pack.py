@@ -26,13 +26,17 @@ def main(argv):
     except ParameterError as e:
         print(f"rollpack: error: {e}", file=sys.stderr, flush=True)
         return 2
+    from rollpack.engines import EngineUnavailable, check_available
+    from rollpack.model import CheckpointMismatch
     from rollpack.placement import PlacementError
     from rollpack.protocol import log, main_run
     from rollpack.runfolder import LockedError
-    log(f"parameters from {source}: b={p['b']} mu={p['mu']} n={p['n']} seed={p['seed']} dt={p['dt']} -> {out}")
+    log(f"parameters from {source}: engine={p['engine']} b={p['b']} mu={p['mu']} n={p['n']} seed={p['seed']} "
+        f"dt={p['dt']} -> {out}")
     try:
+        check_available(p["engine"])
         return main_run(p, out)
-    except (LockedError, PlacementError) as e:
+    except (LockedError, PlacementError, CheckpointMismatch, EngineUnavailable) as e:
         print(f"rollpack: error: {e}", file=sys.stderr, flush=True)
         return 2
 

@@ -40,13 +40,14 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+
+# the contact model lives beside the protocol (scripts/rollpack), which every engine shares
+_SCRIPTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts")
+if _SCRIPTS not in sys.path:
+    sys.path.insert(0, _SCRIPTS)
 
 YADE_PY = "/usr/lib/x86_64-linux-gnu/yade-double/py"
 
-KN = 4.0e7  #: normal spring stiffness [N/m]
-KS = 1.0e7  #: tangential spring stiffness [N/m]
-AREAL_DENSITY = 2400.0  #: areal density of the disks [kg/m**2]
 
 
 def import_yade():
@@ -61,88 +62,10 @@ def import_yade():
 
 
 # ---------------------------------------------------------------- the law itself
-
-
-def rolling_stiffness(kn: float, b: float, r1: float, r2: float) -> float:
-    """Rolling stiffness kr = kn*(b*d_min)**2 [N*m/rad] of a contact between
-    disks of radii r1, r2 [m]; kn in N/m, b the dimensionless contact-diameter
-    ratio (a = b*d_min), d_min = 2*min(r1, r2)."""
-    if b < 0 or b > 1:
-        raise ValueError(f"rolling friction coefficient b must lie in [0, 1], got {b}")
-    a = b * 2.0 * min(r1, r2)
-    return kn * a * a
-
-
-def disk_mass(r: float, areal_density: float = AREAL_DENSITY) -> float:
-    """Mass [kg] of a disk of radius r [m]: areal_density*pi*r**2."""
-    return areal_density * math.pi * r * r
-
-
-def disk_inertia(r: float, areal_density: float = AREAL_DENSITY) -> float:
-    """Moment of inertia [kg*m**2] of a disk about its axis: m*r**2/2."""
-    return 0.5 * disk_mass(r, areal_density) * r * r
-
-
-@dataclass(frozen=True)
-class LinearNormal:
-    """Linear normal spring, the same for every pair: f_n = kn*overlap."""
-    kn: float = KN
-
-    def energy(self, overlap: float) -> float:
-        return 0.5 * self.kn * overlap * overlap
-
-
-@dataclass(frozen=True)
-class CoulombTangential:
-    """Linear tangential spring ks, capped by Coulomb friction |f_t| <= mu*f_n."""
-    ks: float = KS
-    mu: float = 0.36
-
-    def energy(self, ft: float) -> float:
-        return 0.5 * ft * ft / self.ks
-
-
-@dataclass(frozen=True)
-class ElasticRolling:
-    """Parameter-free elastic rolling resistance: kr = kn*(b*d_min)**2, no threshold."""
-    b: float = 0.0
-
-    def stiffness(self, kn: float, r1: float, r2: float) -> float:
-        return rolling_stiffness(kn, self.b, r1, r2)
-
-    def energy(self, kr: float, theta_r: float) -> float:
-        return 0.5 * kr * theta_r * theta_r
-
-
-@dataclass(frozen=True)
-class ContactModel:
-    """The contact model as normal, tangential and rolling sub-models, plus the
-    wall rule (same springs, frictionless, no moment)."""
-    normal: LinearNormal = field(default_factory=LinearNormal)
-    tangential: CoulombTangential = field(default_factory=CoulombTangential)
-    rolling: ElasticRolling = field(default_factory=ElasticRolling)
-    areal_density: float = AREAL_DENSITY
-
-    @classmethod
-    def study(cls, b: float = 0.0, mu: float = 0.36, kn: float = KN, ks: float = KS,
-              areal_density: float = AREAL_DENSITY) -> "ContactModel":
-        for name, value in (("b", b), ("mu", mu), ("kn", kn), ("ks", ks), ("areal_density", areal_density)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ValueError(f"{name} must be a finite number, got {value!r}")
-        if b < 0 or b > 1:
-            raise ValueError(f"b must lie in [0, 1], got {b}")
-        if mu < 0:
-            raise ValueError(f"mu must be >= 0, got {mu}")
-        if kn <= 0 or ks <= 0 or areal_density <= 0:
-            raise ValueError("kn, ks and areal_density must be > 0")
-        return cls(LinearNormal(kn), CoulombTangential(ks, mu), ElasticRolling(b), areal_density)
-
-    def kr(self, r1: float, r2: float) -> float:
-        return self.rolling.stiffness(self.normal.kn, r1, r2)
-
-    def elastic_energy(self, overlap: float, ft: float, kr: float, theta_r: float) -> float:
-        """Elastic energy [J] stored in one particle contact."""
-        return self.normal.energy(overlap) + self.tangential.energy(ft) + self.rolling.energy(kr, theta_r)
+# The contact model is a plain record that every engine takes (rollpack/model.py); it is
+# re-exported here so that YADE users find the law beside its realisation.
+from rollpack.model import (AREAL_DENSITY, KN, KS, CoulombTangential, ContactModel, ElasticRolling,  # noqa: E402,F401
+                            LinearNormal, disk_inertia, disk_mass, rolling_stiffness)
 
 
 # ---------------------------------------------------------------- YADE binding

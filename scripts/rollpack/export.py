@@ -22,14 +22,21 @@ HISTORY_COLUMNS = ["step", "time", "phase", "volume_fraction", "coordination_num
                    "kinetic_energy", "unbalanced_force", "top_y"]
 
 
-def atomic_write_text(path: str, text: str) -> None:
+def atomic_write_bytes(path: str, data: bytes, fault_point: str | None = None) -> None:
+    """Write `data` to a temporary file beside `path`, flush it to disk, then rename it into
+    place: a reader sees the old file or the new one, never a part. `fault_point` names the
+    moment for fault injection (default: the file's name)."""
     tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w") as f:
-        f.write(text)
+    with open(tmp, "wb") as f:
+        f.write(data)
         f.flush()
         os.fsync(f.fileno())
-    maybe_die(os.path.basename(path))
+    maybe_die(fault_point or os.path.basename(path))
     os.replace(tmp, path)
+
+
+def atomic_write_text(path: str, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
 
 
 def write_json(path: str, data: dict) -> None:
@@ -89,10 +96,3 @@ def write_vtk(path: str, p: dict) -> None:
     lines += ["VECTORS velocity double"] + [f"{vx:.17g} {vy:.17g} 0" for vx, vy in zip(p["vx"], p["vy"])]
     lines += ["SCALARS omega double 1", "LOOKUP_TABLE default"] + [f"{w:.17g}" for w in p["omega"]]
     atomic_write_text(path, "\n".join(lines) + "\n")
-
-
-def stresses(wall_forces: dict, width: float, height: float) -> tuple[float, float]:
-    """sigma_v = top-wall force / width, sigma_h = mean side-wall force / height [N/m]."""
-    sv = abs(wall_forces["top"][1]) / width if "top" in wall_forces else 0.0
-    sh = 0.5 * (abs(wall_forces["left"][0]) + abs(wall_forces["right"][0])) / height if height > 0 else math.nan
-    return sv, sh

@@ -42,7 +42,10 @@ DEFAULTS = dict(
     sigma_tol=0.01,             # top-wall stress within this fraction of sigma_v
     max_phase_time=5.0,         # simulated seconds after which a phase gives up (converged = false)
     servo_speed=0.05,           # fastest speed of the top-wall servo [m/s]
-    verlet_dist=-0.5,           # collider Verlet distance (negative: fraction of the smallest radius)
+    engine="native",            # native (rollpack's C++ engine) | yade (Debian's YADE) | standin (tests only)
+    threads=1,                  # native engine: OpenMP threads (a fixed count always gives the same result)
+    neighbour_skin=-0.5,        # native engine: Verlet skin [m] (negative: fraction of the smallest radius)
+    verlet_dist=-0.5,           # yade engine: collider Verlet distance (negative: fraction of the smallest radius)
 )
 
 class ParameterError(ValueError):
@@ -105,7 +108,10 @@ def validate(given: dict) -> dict:
         v = p[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ParameterError(f"parameter {k} must be a finite number, got {v!r}")
-    for k in ("n", "seed"):
+    from .engines import ENGINES
+    if p["engine"] not in ENGINES:
+        raise ParameterError(f"parameter engine={p['engine']!r} is not an engine; choose one of {', '.join(ENGINES)}")
+    for k in ("n", "seed", "threads"):
         v = p[k]
         if isinstance(v, float) and not v.is_integer():
             raise ParameterError(f"parameter {k} must be an integer, got {v!r}")
@@ -131,6 +137,9 @@ def validate(given: dict) -> dict:
         ("ke_tol", p["ke_tol"] > 0, "must be > 0"), ("sigma_tol", p["sigma_tol"] > 0, "must be > 0"),
         ("max_phase_time", p["max_phase_time"] > p["steady_window"], "must exceed steady_window"),
         ("servo_speed", p["servo_speed"] > 0, "must be > 0"),
+        ("threads", p["threads"] >= 1, "must be >= 1"),
+        ("neighbour_skin", p["neighbour_skin"] != 0, "must be nonzero"),
+        ("verlet_dist", p["verlet_dist"] != 0, "must be nonzero"),
     ]
     for name, ok, why in checks:
         if not ok:

@@ -16,7 +16,9 @@ placement -> deposition -> deposition_equilibrium -> [export deposited/]
   F = sigma_v*width, approaching at most servo_speed; gravity stays on; until
   steady and sigma_v within sigma_tol of the target.
 
-The protocol talks to the engine only through engine.YadeEngine's methods.
+The protocol talks to the engine only through the seam of rollpack.engines and never
+knows which engine it has; every measure (nu, Z, energies, stresses) is computed here
+from the engine's snapshots (rollpack.snapshot), so both engines are measured alike.
 """
 from __future__ import annotations
 
@@ -26,17 +28,18 @@ import time
 
 import numpy as np
 
-import rollpack_law as law
-
-from . import export
-from .engine import YadeEngine
+from . import engines, export
+from . import snapshot as snap
+from .faults import maybe_die
+from .model import CheckpointMismatch, ContactModel, Dynamics
 from .params import box_size, mean_disk_area
 from .placement import place_disks
 from .runfolder import RunFolder, provenance
 from .steady import SteadyState
 
 #: parameters that may change between a run and its resumption
-OPERATIONAL = {"out", "checkpoint_interval", "progress_interval"}
+#: (threads too: a fixed thread count gives the same result whatever the count)
+OPERATIONAL = {"out", "checkpoint_interval", "progress_interval", "threads"}
 
 PHASES = ("deposition", "deposition_equilibrium", "compression", "compression_equilibrium")
 
@@ -49,10 +52,11 @@ class Protocol:
     def __init__(self, p: dict, folder: RunFolder):
         self.p = p
         self.folder = folder
-        self.model = law.ContactModel.study(b=p["b"], mu=p["mu"], kn=p["kn"], ks=p["ks"],
-                                            areal_density=p["areal_density"])
+        self.model = ContactModel.study(b=p["b"], mu=p["mu"], kn=p["kn"], ks=p["ks"],
+                                        areal_density=p["areal_density"])
+        self.dynamics = Dynamics(dt=p["dt"], gravity=p["gravity"], damping=p["damping"], damp_gravity=False)
         self.width, self.box_height = box_size(p["n"])
-        self.engine: YadeEngine | None = None
+        self.engine = None
         d_mean = 0.5 * (p["d_min"] + p["d_max"])
         m_mean = p["areal_density"] * mean_disk_area(p["d_min"], p["d_max"])
         self.ke_ref = p["ke_tol"] * m_mean * max(p["gravity"], 1e-12) * d_mean
@@ -66,15 +70,14 @@ class Protocol:
 
     # -- engine ------------------------------------------------------------------
 
-    def _engine_args(self):
-        p = self.p
-        return dict(dt=p["dt"], gravity=p["gravity"], damping=p["damping"], verlet_dist=p["verlet_dist"])
+    def _engine_options(self):
+        return engines.engine_options(self.p["engine"], self.p)
 
     def place(self) -> None:
         p = self.p
         t0 = time.time()
         x, y, r = place_disks(p["n"], self.width, self.box_height, p["d_min"], p["d_max"], p["seed"])
-        eng = YadeEngine(self.model, **self._engine_args())
+        eng = engines.create(p["engine"], self.model, self.dynamics, **self._engine_options())
         eng.add_disks(x, y, r)
         eng.add_wall("bottom", 0.0)
         eng.add_wall("left", 0.0)
@@ -86,10 +89,14 @@ class Protocol:
             f"(filling {filling:.1%}) in {time.time() - t0:.1f} s")
 
     def resume(self, state: dict, scene: str) -> None:
-        self.engine = YadeEngine.load(scene, self.model, **self._engine_args())
+        written_by = state.get("engine", "yade")
+        if written_by != self.p["engine"]:
+            raise CheckpointMismatch(f"the checkpoint in {self.folder.ckpt} was written by engine {written_by}; "
+                                     f"this run asks for engine {self.p['engine']}")
+        self.engine = engines.load(self.p["engine"], scene, self.model, self.dynamics, **self._engine_options())
         self.state = state
-        self.state["kr_pass_before"] = state.get("kr_pass_saved", 0.0)
-        self.steady.samples = [tuple(s) for s in state.get("steady", [])]
+        self.state["timings_before"] = state.get("timings_saved", {})
+        self.steady.samples = [tuple(x) for x in state.get("steady", [])]
         log(f"resumed from checkpoint at step {self.engine.iter} (phase {state['phase']}, "
             f"t = {self.engine.time:.4f} s)")
 
@@ -97,22 +104,23 @@ class Protocol:
 
     def measure(self, motion: bool = True) -> dict:
         """One history sample (plus motion_energy for the steady test when `motion`)."""
-        eng = self.engine
-        x, y, r = eng.positions()
-        walls = eng.wall_positions()
+        s = self.engine.snapshot()
+        b = s.bodies
+        x, y, r = b["x"], b["y"], b["radius"]
+        walls = s.wall_positions()
         top = walls.get("top", float(np.max(y + r)))
         height = top - walls["bottom"]
-        forces = eng.wall_forces()
-        sv, sh = export.stresses(forces, self.width, height)
+        sv, sh = snap.stresses(s.wall_forces(), self.width, height)
         n = len(r)
         # a disk whose centre left the box has gone through a wall
         outside = int(np.count_nonzero((x < 0) | (x > self.width) | (y < walls["bottom"]) | (y > top)))
         self.state["max_outside"] = max(self.state.get("max_outside", 0), outside)
-        return dict(step=eng.iter, time=eng.time, phase=self.state["phase"],
+        return dict(step=s.iter, time=s.time, phase=self.state["phase"],
                     volume_fraction=float(np.sum(np.pi * r * r)) / (self.width * height),
-                    coordination_number=2.0 * eng.n_particle_contacts() / n, sigma_v=sv, sigma_h=sh,
-                    kinetic_energy=eng.kinetic_energy(), unbalanced_force=eng.unbalanced_force(), top_y=top,
-                    **({"motion_energy": eng.motion_energy()} if motion else {}))
+                    coordination_number=snap.coordination_number(s), sigma_v=sv, sigma_h=sh,
+                    kinetic_energy=snap.kinetic_energy(s),
+                    unbalanced_force=snap.unbalanced_force(s, self.p["gravity"]), top_y=top,
+                    **({"motion_energy": snap.motion_energy(s)} if motion else {})), s
 
     # -- running -------------------------------------------------------------------
 
@@ -124,8 +132,8 @@ class Protocol:
     def enter_phase(self) -> None:
         eng, ph = self.engine, self.state["phase"]
         if ph == "compression":
-            x, y, r = eng.positions()
-            eng.add_wall("top", float(np.max(y + r)))
+            b = eng.snapshot(contacts=False).bodies
+            eng.add_wall("top", float(np.max(b["y"] + b["radius"])))
             eng.start_top_servo(self.p["sigma_v"] * self.width, self.p["servo_speed"])
         eng.set_damp_gravity(ph.endswith("_equilibrium"))
         self.state.update(entered=True, phase_t0=eng.time, phase_iter0=eng.iter)
@@ -139,15 +147,19 @@ class Protocol:
         ph = self.state["phase"]
         loaded = ph.startswith("compression")
         steps = max(1, int(round(p["sample_interval"] / p["dt"])))
+        samples = 0
         while True:
             t0 = time.time()
             eng.run(steps)
             t1 = time.time()
             self.state["seconds_in_engine"] = self.state.get("seconds_in_engine", 0.0) + t1 - t0
-            m = self.measure()
+            m, snapshot = self.measure()
             self.state["history"].append(m)
+            samples += 1
+            if samples == 2:  # fault injection: a kill in the middle of this phase
+                maybe_die(f"phase:{ph}")
             self.steady.add(m["time"], m["volume_fraction"], m["coordination_number"],
-                            m.pop("motion_energy") / len(eng.disk_ids))
+                            m.pop("motion_energy") / snapshot.n_disks)
             sigma_ok = (not loaded) or abs(m["sigma_v"] - p["sigma_v"]) <= p["sigma_tol"] * p["sigma_v"]
             steady = self.steady.is_steady() and sigma_ok
             timed_out = eng.time - self.state["phase_t0"] >= p["max_phase_time"]
@@ -195,19 +207,20 @@ class Protocol:
 
     def checkpoint(self) -> None:
         self.state["steady"] = [list(s) for s in self.steady.samples]
-        self.state["kr_pass_saved"] = self.state.get("kr_pass_before", 0.0) + self.engine.law.pass_seconds
+        self.state["timings_saved"] = self._timings()
+        self.state["engine"] = self.engine.name
         self.state["wall_seconds"] = self.state.get("wall_seconds", 0.0) + time.time() - self._t_wall0
         self._t_wall0 = time.time()
         self.folder.save_checkpoint(self.engine, self.state)
         self._last_ckpt = time.time()
 
-    def summary(self, m: dict, final: bool) -> dict:
+    def summary(self, m: dict, final: bool, snapshot) -> dict:
         p, phases = self.p, self.state["phases"]
         sv, sh = m["sigma_v"], m["sigma_h"]
         done = [ph for ph in PHASES if ph in phases]
         s = dict(p)
-        s.update(n_particles=len(self.engine.disk_ids), width=self.width,
-                 height=m["top_y"] - self.engine.wall_positions()["bottom"],
+        s.update(n_particles=snapshot.n_disks, width=self.width,
+                 height=m["top_y"] - snapshot.wall_positions()["bottom"],
                  volume_fraction=m["volume_fraction"], coordination_number=m["coordination_number"],
                  sigma_v=sv, sigma_h=sh, K=(sh / sv) if sv > 0 else None,
                  phases={ph: phases[ph] for ph in done},
@@ -219,16 +232,23 @@ class Protocol:
                  # where the wall time went (this process and the ones it resumed from)
                  seconds_in_engine=self.state.get("seconds_in_engine", 0.0),
                  seconds_outside_engine=self.state.get("seconds_outside_engine", 0.0),
-                 seconds_in_kr_pass=self.state.get("kr_pass_before", 0.0) + self.engine.law.pass_seconds,
+                 seconds_in_kr_pass=self._timings().get("kr_pass", 0.0),
+                 engine_seconds=self._timings(),
                  coordination_number_note="2M/N over all disks; rattler-free Z is post-processing's")
-        s.update(provenance())
+        s.update(provenance(self.engine))
         return s
 
+    def _timings(self) -> dict:
+        """Seconds the engine spent on its own bookkeeping, this process and the ones it resumed from."""
+        before = self.state.get("timings_before", {})
+        now = self.engine.timings()
+        return {k: before.get(k, 0.0) + now.get(k, 0.0) for k in set(before) | set(now)}
+
     def export(self, folder: str, final: bool) -> dict:
-        eng = self.engine
-        m = self.measure(motion=False)
-        summary = self.summary(m, final)
-        export.write_state(folder, eng.particles(), eng.contacts(), eng.wall_forces(), eng.wall_positions(),
+        m, s = self.measure(motion=False)
+        summary = self.summary(m, final, s)
+        particles = {k: s.bodies[k] for k in export.PARTICLE_COLUMNS}
+        export.write_state(folder, particles, s.contacts, s.wall_forces(), s.wall_positions(),
                            history=self.state["history"], summary=summary, vtk=final)
         log(f"exported {'final' if final else 'deposited'} state to {folder}")
         return summary

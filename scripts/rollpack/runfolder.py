@@ -3,10 +3,11 @@
 * ``.lock``: held with flock() for the life of the run, so a second run on the
   same folder refuses at once, and a crashed run (whose lock the kernel drops)
   never leaves it stuck.
-* ``checkpoint/``: ``scene-<iter>.yade.gz`` (YADE's own save) and ``state.json``
-  (the protocol's position and history), written in that order, each
-  atomically; state.json names the scene it goes with, so a crash between the
-  two writes leaves the previous, consistent pair in force.
+* ``checkpoint/``: ``scene-<iter><suffix>`` (the engine's own save: ``.yade.gz``
+  or ``.native.npz``) and ``state.json`` (the protocol's position and history, and
+  the engine that wrote the scene), written in that order, each atomically;
+  state.json names the scene it goes with, so a crash between the two writes
+  leaves the previous, consistent pair in force.
 * ``summary.json`` is written last of all: its ``finished`` key marks a run done.
 """
 from __future__ import annotations
@@ -80,16 +81,16 @@ class RunFolder:
 
     def save_checkpoint(self, engine, state: dict) -> None:
         os.makedirs(self.ckpt, exist_ok=True)
-        name = f"scene-{engine.iter:012d}.yade.gz"
+        name = f"scene-{engine.iter:012d}{engine.checkpoint_suffix}"
         engine.save(os.path.join(self.ckpt, name))
-        write_json(os.path.join(self.ckpt, "state.json"), dict(state, scene=name))
+        write_json(os.path.join(self.ckpt, "state.json"), dict(state, scene=name, engine=engine.name))
         for old in glob.glob(os.path.join(self.ckpt, "scene-*")):
             if os.path.basename(old) != name:
                 os.remove(old)
 
 
-def provenance() -> dict:
-    """YADE version, rollpack's git revision and the command that made the run."""
+def provenance(engine) -> dict:
+    """The engine and its version, rollpack's git revision and the command that made the run."""
     try:
         rev = subprocess.run(["git", "-C", ROOT, "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=10).stdout.strip() or "unknown"
@@ -99,7 +100,7 @@ def provenance() -> dict:
             rev += "+modified"
     except (OSError, subprocess.SubprocessError):
         rev = "unknown"
-    import yade.config
-    return dict(yade_version=str(yade.config.version), rollpack_revision=rev,
+    return dict(engine=engine.name, engine_version=engine.version,
+                yade_version=engine.version if engine.name == "yade" else None, rollpack_revision=rev,
                 command=" ".join([sys.executable] + sys.argv), yade_batch=os.environ.get("YADE_BATCH", ""),
                 omp_threads=os.environ.get("OMP_NUM_THREADS", ""), host=socket.gethostname())

@@ -1,0 +1,72 @@
+"""The engine seam: what the protocol needs of a DEM engine, and the engines behind it.
+
+An engine is built from the run's :class:`~rollpack.model.ContactModel` and
+:class:`~rollpack.model.Dynamics` plus engine-only options, and offers only:
+
+* ``add_disks(x, y, r)`` (once), ``add_wall(name, position)`` (bottom, left, right, top;
+  after the disks), ``start()``;
+* ``start_top_servo(force, speed, period=10)``: every `period` steps the top wall gets
+  the velocity speed*clip((F - force)/force, -1, 1), F the force the disks push it with;
+* ``set_damp_gravity(on)``: local damping acts on the whole force (True) or spares gravity;
+* ``run(steps)``, ``iter``, ``time``;
+* ``snapshot(contacts=True)`` -> :class:`~rollpack.snapshot.Snapshot`;
+* ``save(path)`` and the class method ``load(path, model, dynamics, **options)``, in the
+  engine's own format (file suffix ``checkpoint_suffix``), storing the law's record and
+  refusing a checkpoint written for another law or dynamics;
+* ``name``, ``version`` and ``timings()`` (named seconds the engine spends on its own
+  bookkeeping, e.g. YADE's Python kr pass).
+
+Engines: ``native`` (rollpack's C++ engine, the default), ``yade`` (Debian's YADE
+2023.02a, the reference), ``standin`` (pure Python, tiny and approximate: for testing
+the protocol in milliseconds, never for results).
+"""
+from __future__ import annotations
+
+ENGINES = ("native", "yade", "standin")
+
+#: the engine-only options each engine accepts (run parameters of the same names)
+OPTIONS = {"native": ("neighbour_skin", "threads"), "yade": ("verlet_dist",), "standin": ()}
+
+
+class EngineUnavailable(RuntimeError):
+    """The engine cannot be used on this machine (not built, not installed)."""
+
+
+def engine_class(name: str):
+    if name == "native":
+        from .native import NativeEngine
+        return NativeEngine
+    if name == "yade":
+        from .yade import YadeEngine
+        return YadeEngine
+    if name == "standin":
+        from .standin import StandInEngine
+        return StandInEngine
+    raise ValueError(f"unknown engine {name!r}; choose one of {', '.join(ENGINES)}")
+
+
+def check_available(name: str) -> None:
+    """Raise EngineUnavailable (saying how to fix it) if engine `name` cannot run here."""
+    if name == "native":
+        from .native import module
+        module()
+    elif name == "yade":
+        import rollpack_law
+        try:
+            rollpack_law.import_yade()
+        except ImportError as e:
+            raise EngineUnavailable(f"YADE cannot be imported ({e}); run `make setup` (Debian's yade, "
+                                    f"python3-yade) or use engine=native") from None
+
+
+def engine_options(name: str, params: dict) -> dict:
+    """The engine-only options of `name`, taken from the run's parameters."""
+    return {k: params[k] for k in OPTIONS[name] if k in params}
+
+
+def create(name: str, model, dynamics, **options):
+    return engine_class(name)(model, dynamics, **options)
+
+
+def load(name: str, path: str, model, dynamics, **options):
+    return engine_class(name).load(path, model, dynamics, **options)

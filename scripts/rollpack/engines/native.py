@@ -1,0 +1,182 @@
+"""rollpack's native engine (native/, C++17 through pybind11) behind the engine seam.
+
+It does the arithmetic of YADE 2023.02a's step for this setup (../shared/yade-disk-step.md),
+sums each body's forces in (min id, max id) order, and so matches YADE run with
+``loopOnSortedInteractions=True`` bit for bit (tests/test_engines_agree.py); a fixed thread
+count gives the same result whatever it is. Options: ``neighbour_skin`` [m] of the Verlet
+list (negative: that fraction of the smallest radius), ``threads`` (OpenMP threads).
+Checkpoints are ``.native.npz`` files: every body, wall and contact history, the servo,
+and the law's and the dynamics' records, which loading checks.
+"""
+from __future__ import annotations
+
+import glob
+import io
+import json
+import os
+import sys
+
+import numpy as np
+
+from ..export import atomic_write_bytes
+from ..model import CheckpointMismatch, check_record
+from ..snapshot import Snapshot, angle_from_quaternion, contact_columns
+from . import EngineUnavailable
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+BUILD = os.path.join(ROOT, "native", "build")
+WALL_AXES = {"bottom": 1, "left": 0, "right": 0, "top": 1}
+
+
+def module():
+    """The compiled module, or EngineUnavailable saying how to build it."""
+    if BUILD not in sys.path:
+        sys.path.insert(0, BUILD)
+    try:
+        import rollpack_native
+    except ImportError as e:
+        built = glob.glob(os.path.join(BUILD, "rollpack_native*.so"))
+        why = f"{e}" if built else f"no build in {BUILD}"
+        raise EngineUnavailable(f"the native engine is not built ({why}); run `make setup` "
+                                f"(or use engine=yade)") from None
+    return rollpack_native
+
+
+class NativeEngine:
+    name = "native"
+    checkpoint_suffix = ".native.npz"
+
+    def __init__(self, model, dynamics, neighbour_skin: float = -0.5, threads: int = 1):
+        self._rn = module()
+        self.version = self._rn.__version__
+        self.model, self.dynamics = model, dynamics
+        self.skin_option, self.threads = float(neighbour_skin), int(threads)
+        if self.skin_option == 0:
+            raise ValueError("neighbour_skin must be nonzero")
+        if self.threads < 1:
+            raise ValueError(f"threads must be >= 1, got {threads}")
+        self.walls: dict[str, int] = {}
+        self._e = None
+
+    def _engine(self, skin: float):
+        m, d = self.model, self.dynamics
+        e = self._rn.Engine(kn=m.normal.kn, ks=m.tangential.ks, mu=m.tangential.mu, b=m.rolling.b, dt=d.dt,
+                            gravity=d.gravity, damping=d.damping, damp_gravity=d.damp_gravity, skin=skin)
+        e.set_threads(self.threads)
+        return e
+
+    # -- building ---------------------------------------------------------------
+
+    def add_disks(self, x, y, r) -> None:
+        r = np.asarray(r, float)
+        # the very same operations as rollpack.model.disk_mass/disk_inertia, element by element
+        mass = self.model.areal_density * np.pi * r * r
+        inertia = 0.5 * mass * r * r
+        skin = self.skin_option if self.skin_option > 0 else -self.skin_option * float(np.min(r))
+        self._e = self._engine(skin)
+        self._e.add_disks(np.asarray(x, float), np.asarray(y, float), r, mass, inertia)
+
+    def add_wall(self, name: str, position: float) -> None:
+        self.walls[name] = self._e.add_wall(WALL_AXES[name], float(position))
+
+    def start(self) -> None:
+        pass
+
+    def start_top_servo(self, force: float, speed: float, period: int = 10) -> None:
+        self._e.start_servo(self.walls["top"], float(force), float(speed), int(period))
+
+    def set_damp_gravity(self, on: bool) -> None:
+        self._e.set_damp_gravity(bool(on))
+
+    # -- for law tests: direct access to one disk --------------------------------
+
+    def set_disk(self, i: int, x=None, y=None, angle=None, vx=None, vy=None, omega=None) -> None:
+        b = self._e.bodies()
+        qw, qz = float(b["qw"][i]), float(b["qz"][i])
+        if angle is not None:
+            qw, qz = float(np.cos(0.5 * angle)), float(np.sin(0.5 * angle))
+        cur = dict(x=b["x"][i], y=b["y"][i], vx=b["vx"][i], vy=b["vy"][i], omega=b["omega"][i])
+        new = {k: float(cur[k] if v is None else v) for k, v in dict(x=x, y=y, vx=vx, vy=vy, omega=omega).items()}
+        self._e.set_disk(i, new["x"], new["y"], qw, qz, new["vx"], new["vy"], new["omega"])
+
+    def fix_disk(self, i: int, translation: bool = True, rotation: bool = True) -> None:
+        self._e.set_blocked(i, translation, translation, rotation)
+
+    def elastic_energy(self) -> float:
+        return float(self._e.elastic_energy())
+
+    # -- running ----------------------------------------------------------------
+
+    def run(self, steps: int) -> None:
+        self._e.run(int(steps))
+
+    @property
+    def iter(self) -> int:
+        return int(self._e.iter)
+
+    @property
+    def time(self) -> float:
+        return float(self._e.time)
+
+    def timings(self) -> dict:
+        return {}
+
+    # -- reading ----------------------------------------------------------------
+
+    def snapshot(self, contacts: bool = True) -> Snapshot:
+        b = self._e.bodies()
+        n = len(b["x"])
+        bodies = dict(id=np.arange(n), x=b["x"], y=b["y"], radius=b["radius"], mass=b["mass"],
+                      inertia=b["inertia"], angle=angle_from_quaternion(b["qw"], b["qz"]),
+                      vx=b["vx"], vy=b["vy"], omega=b["omega"], fx=b["fx"], fy=b["fy"], torque=b["torque"])
+        w = self._e.walls()
+        walls = {name: dict(position=float(w["position"][wid - n]), fx=float(w["fx"][wid - n]),
+                            fy=float(w["fy"][wid - n])) for name, wid in self.walls.items()}
+        cols = None
+        if contacts:
+            c = self._e.contacts()
+            cols = contact_columns(c["id1"], c["id2"], c["is_wall"], {v: k for k, v in self.walls.items()},
+                                   c["cx"], c["cy"], c["nx"], c["ny"], c["overlap"],
+                                   (c["normal_force_x"], c["normal_force_y"]),
+                                   (c["shear_force_x"], c["shear_force_y"]), c["theta_r"], c["moment"], c["kr"])
+        return Snapshot(self.iter, self.time, bodies, walls, cols)
+
+    # -- saving -----------------------------------------------------------------
+
+    def save(self, path: str) -> None:
+        st = self._e.get_state()
+        arrays = {f"{part}/{k}": np.asarray(v) for part in ("bodies", "walls", "contacts") for k, v in st[part].items()}
+        meta = dict(engine=self.name, version=self.version, law=self.model.record(),
+                    dynamics={k: v for k, v in self.dynamics.record().items() if k != "damp_gravity"},
+                    skin=self._skin_used(), walls=self.walls, scalars=dict(st["scalars"]))
+        buf = io.BytesIO()
+        np.savez(buf, meta=np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8), **arrays)
+        atomic_write_bytes(path, buf.getvalue(), fault_point="scene")
+
+    def _skin_used(self) -> float:
+        r = self._e.bodies()["radius"]
+        return self.skin_option if self.skin_option > 0 else -self.skin_option * float(np.min(r))
+
+    @classmethod
+    def load(cls, path: str, model, dynamics, neighbour_skin: float = -0.5, threads: int = 1) -> "NativeEngine":
+        try:
+            z = np.load(path, allow_pickle=False)
+            meta = json.loads(bytes(z["meta"]).decode())
+        except (OSError, ValueError, KeyError) as e:
+            raise CheckpointMismatch(f"{path} is not a native checkpoint: {e}") from None
+        if meta.get("engine") != cls.name:
+            raise CheckpointMismatch(f"checkpoint {path} was written by engine {meta.get('engine')!r}, not native")
+        check_record("law", meta["law"], model.record(), path)
+        check_record("dynamics", meta["dynamics"],
+                     {k: v for k, v in dynamics.record().items() if k != "damp_gravity"}, path)
+        eng = cls(model, dynamics, neighbour_skin, threads)
+        eng._e = eng._engine(float(meta["skin"]))
+        state = {part: {} for part in ("bodies", "walls", "contacts")}
+        for key in z.files:
+            if "/" in key:
+                part, k = key.split("/", 1)
+                state[part][k] = z[key]
+        state["scalars"] = meta["scalars"]
+        eng._e.set_state(state)
+        eng.walls = {k: int(v) for k, v in meta["walls"].items()}
+        return eng

@@ -1,0 +1,197 @@
+"""Debian's YADE 2023.02a behind the engine seam: the reference engine.
+
+The law is realised from YADE's own classes (yade-law/rollpack_law.py: per-disk
+CohFrictMat, a frictionless wall FrictMat, the total-form rolling moment and a Python pass
+that writes the exact kr into every new contact). Options: ``verlet_dist`` of the collider
+(negative: that fraction of the smallest radius), ``rolling_mode`` (``exact``; ``stock`` and
+``none`` are not the study's law, only the benchmarks' references) and ``sorted_loop``
+(visit contacts in (min id, max id) order: the same physics, summed in the native engine's
+order, for bit-for-bit comparisons). Checkpoints are YADE's own ``.yade.gz`` scenes, with the
+law's record and the wall names in ``O.tags``.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+import rollpack_law as law
+
+from ..faults import maybe_die
+from ..model import check_record
+from ..snapshot import Snapshot, angle_from_quaternion, contact_columns
+
+WALL_AXES = {"bottom": 1, "left": 0, "right": 0, "top": 1}
+
+#: the engine whose top-wall servo is running (PyRunner commands are strings)
+SERVO = None
+
+
+class YadeEngine:
+    name = "yade"
+    checkpoint_suffix = ".yade.gz"
+
+    def __init__(self, model, dynamics, verlet_dist: float = -0.5, rolling_mode: str = "exact",
+                 sorted_loop: bool = False, _loading: bool = False):
+        self.yade = law.import_yade()
+        import yade.config
+        from yade import Omega
+        self.version = str(yade.config.version)
+        self.O = Omega()
+        if not _loading:
+            self.O.reset()
+        self.model, self.dynamics = model, dynamics
+        self.law = law.DiskLaw(model, mode=rolling_mode, O=self.O)
+        self.verlet_dist, self.sorted_loop = verlet_dist, bool(sorted_loop)
+        self.walls: dict[str, int] = {}
+        self.disk_ids: np.ndarray = np.empty(0, dtype=int)
+
+    # -- building ---------------------------------------------------------------
+
+    def add_disks(self, x, y, r) -> None:
+        ids = [self.law.add_disk(float(a), float(b), float(c)) for a, b, c in zip(x, y, r)]
+        self.disk_ids = np.asarray(ids)
+
+    def add_wall(self, name: str, position: float) -> None:
+        self.walls[name] = self.law.add_wall(position, WALL_AXES[name])
+        self.O.tags["rollpack_walls"] = ",".join(f"{k}:{v}" for k, v in self.walls.items())
+
+    def start(self) -> None:
+        """Build the engine list; called once, after the bodies exist."""
+        d = self.dynamics
+        self.O.engines = self.law.engines(gravity=(0.0, -d.gravity, 0.0), damping=d.damping,
+                                          verlet_dist=self.verlet_dist, sorted_loop=self.sorted_loop)
+        self.O.dt = d.dt
+        self.newton.dampGravity = bool(d.damp_gravity)
+        self.O.tags["rollpack_law"] = json.dumps(self.model.record(), sort_keys=True)
+
+    # -- top wall ---------------------------------------------------------------
+
+    def start_top_servo(self, force: float, speed: float, period: int = 10) -> None:
+        global SERVO
+        self.O.tags["rollpack_servo"] = f"{force!r},{speed!r},{int(period)}"
+        SERVO = self
+        self.O.engines = self.O.engines + [self.yade.PyRunner(
+            command="__import__('rollpack.engines.yade').engines.yade.SERVO.servo_step()", iterPeriod=int(period),
+            initRun=True, label="topServo")]
+
+    def servo_step(self) -> None:
+        force, speed, _ = (float(v) for v in self.O.tags["rollpack_servo"].split(","))
+        wid = self.walls["top"]
+        f = float(self.O.forces.f(wid)[1])  # particles push the top wall up: f > 0
+        err = max(-1.0, min(1.0, (f - force) / force))
+        self.O.bodies[wid].state.vel = (0.0, speed * err, 0.0)
+
+    def set_damp_gravity(self, on: bool) -> None:
+        self.newton.dampGravity = bool(on)
+
+    @property
+    def newton(self):
+        return next(e for e in self.O.engines if isinstance(e, self.yade.NewtonIntegrator))
+
+    # -- for law tests: direct access to one disk --------------------------------
+
+    def set_disk(self, i: int, x=None, y=None, angle=None, vx=None, vy=None, omega=None) -> None:
+        from yade.minieigenHP import Quaternion, Vector3
+        s = self.O.bodies[int(self.disk_ids[i])].state
+        if x is not None or y is not None:
+            s.pos = (float(s.pos[0] if x is None else x), float(s.pos[1] if y is None else y), 0.0)
+        if vx is not None or vy is not None:
+            s.vel = (float(s.vel[0] if vx is None else vx), float(s.vel[1] if vy is None else vy), 0.0)
+        if omega is not None:
+            s.angVel = (0.0, 0.0, float(omega))
+        if angle is not None:
+            s.ori = Quaternion(Vector3(0, 0, 1), float(angle))
+
+    def fix_disk(self, i: int, translation: bool = True, rotation: bool = True) -> None:
+        self.O.bodies[int(self.disk_ids[i])].state.blockedDOFs = \
+            ("xy" if translation else "") + "zXY" + ("Z" if rotation else "")
+
+    def elastic_energy(self) -> float:
+        """Elastic energy [J] in the contacts' springs (normal, tangential, rolling)."""
+        e = 0.0
+        for i in self.O.interactions:
+            g, p = i.geom, i.phys
+            e += 0.5 * float(p.kn) * float(g.penetrationDepth) ** 2 + 0.5 * float(p.shearForce.squaredNorm()) / float(p.ks)
+            if hasattr(p, "kr"):
+                e += 0.5 * float(p.kr) * float(g.bending[2]) ** 2
+        return e
+
+    # -- running ----------------------------------------------------------------
+
+    def run(self, steps: int) -> None:
+        self.O.run(int(steps), True)
+
+    @property
+    def iter(self) -> int:
+        return int(self.O.iter)
+
+    @property
+    def time(self) -> float:
+        return float(self.O.time)
+
+    def timings(self) -> dict:
+        return {"kr_pass": self.law.pass_seconds}
+
+    # -- reading ----------------------------------------------------------------
+
+    def snapshot(self, contacts: bool = True) -> Snapshot:
+        O = self.O
+        rows = []
+        for bid in self.disk_ids.tolist():
+            s = O.bodies[bid].state
+            p, v, q = s.pos, s.vel, s.ori
+            f, t = O.forces.f(bid), O.forces.t(bid)
+            rows.append((bid, float(p[0]), float(p[1]), self.law.radius[bid], float(s.mass), float(s.inertia[2]),
+                         float(q[3]), float(q[2]), float(v[0]), float(v[1]), float(s.angVel[2]),
+                         float(f[0]), float(f[1]), float(t[2])))
+        a = np.array(rows, dtype=float).reshape(-1, 14)
+        bodies = dict(id=a[:, 0].astype(int), x=a[:, 1], y=a[:, 2], radius=a[:, 3], mass=a[:, 4], inertia=a[:, 5],
+                      angle=angle_from_quaternion(a[:, 6], a[:, 7]), vx=a[:, 8], vy=a[:, 9], omega=a[:, 10],
+                      fx=a[:, 11], fy=a[:, 12], torque=a[:, 13])
+        walls = {}
+        for name, wid in self.walls.items():
+            f = O.forces.f(wid)
+            walls[name] = dict(position=float(O.bodies[wid].state.pos[WALL_AXES[name]]), fx=float(f[0]),
+                               fy=float(f[1]))
+        cols = None
+        if contacts:
+            wall_ids = self.law.wall_ids
+            c = []
+            for i in O.interactions:
+                g, ph = i.geom, i.phys
+                n, cp, nf, sf = g.normal, g.contactPoint, ph.normalForce, ph.shearForce
+                is_wall = i.id1 in wall_ids or i.id2 in wall_ids
+                c.append((i.id1, i.id2, is_wall, float(cp[0]), float(cp[1]), float(n[0]), float(n[1]),
+                          float(g.penetrationDepth), float(nf[0]), float(nf[1]), float(sf[0]), float(sf[1]),
+                          0.0 if is_wall else float(g.bending[2]), 0.0 if is_wall else float(ph.moment_bending[2]),
+                          0.0 if is_wall else float(ph.kr)))
+            c = list(zip(*c)) if c else [[] for _ in range(15)]
+            cols = contact_columns(c[0], c[1], c[2], {v: k for k, v in self.walls.items()}, c[3], c[4], c[5], c[6],
+                                   c[7], (c[8], c[9]), (c[10], c[11]), c[12], c[13], c[14])
+        return Snapshot(self.iter, self.time, bodies, walls, cols)
+
+    # -- saving -----------------------------------------------------------------
+
+    def save(self, path: str) -> None:
+        """Save the whole scene to `path` atomically (temporary file, then rename)."""
+        tmp = path + ".tmp" + os.path.splitext(path)[1]
+        self.O.save(tmp)
+        maybe_die("scene")
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: str, model, dynamics, verlet_dist=-0.5, rolling_mode="exact",
+             sorted_loop=False) -> "YadeEngine":
+        eng = cls(model, dynamics, verlet_dist, rolling_mode, sorted_loop, _loading=True)
+        eng.O.load(path)
+        check_record("law", json.loads(eng.O.tags["rollpack_law"]), model.record(), path)
+        check_record("dynamics", dict(dt=float(eng.O.dt)), dict(dt=dynamics.dt), path)
+        eng.law.rebind()
+        eng.walls = {k: int(v) for k, v in (kv.split(":") for kv in eng.O.tags["rollpack_walls"].split(","))}
+        eng.disk_ids = np.asarray(sorted(eng.law.radius))
+        if "rollpack_servo" in eng.O.tags.keys():
+            global SERVO
+            SERVO = eng
+        return eng

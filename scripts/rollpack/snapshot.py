@@ -1,0 +1,118 @@
+"""What an engine hands back, and the measures computed from it once for every engine.
+
+A :class:`Snapshot` is the state after the last step: the disks (with the net
+contact force and torque of that step), the walls (position and the force the
+disks exert on them) and, when asked for, every real contact. The protocol
+computes volume fraction, coordination number, energies and stresses from
+snapshots only, so both engines are measured by the same code. SI units.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: columns of Snapshot.bodies (arrays, one entry per disk, in id order)
+BODY_COLUMNS = ("id", "x", "y", "radius", "mass", "inertia", "angle", "vx", "vy", "omega", "fx", "fy", "torque")
+#: columns of Snapshot.contacts (arrays, one entry per real contact)
+CONTACT_COLUMNS = ("id1", "id2", "kind", "wall", "cx", "cy", "nx", "ny", "overlap", "fn", "ft", "theta_r", "mr", "kr")
+
+
+@dataclass
+class Snapshot:
+    iter: int
+    time: float  #: simulated time [s]
+    bodies: dict  #: BODY_COLUMNS -> arrays [m, kg, kg*m**2, rad, m/s, rad/s, N, N*m]
+    walls: dict  #: name -> dict(position [m], fx [N], fy [N]): force the disks exert on the wall
+    contacts: dict | None = None  #: CONTACT_COLUMNS -> arrays (None when not asked for)
+
+    @property
+    def n_disks(self) -> int:
+        return len(self.bodies["id"])
+
+    def wall_forces(self) -> dict:
+        return {k: (w["fx"], w["fy"]) for k, w in self.walls.items()}
+
+    def wall_positions(self) -> dict:
+        return {k: w["position"] for k, w in self.walls.items()}
+
+
+def angle_from_quaternion(qw, qz) -> np.ndarray:
+    """Orientation about z [rad] in [-pi, pi] of unit quaternions (qw, 0, 0, qz)."""
+    return np.array([math.remainder(2.0 * math.atan2(z, w), 2 * math.pi) for w, z in zip(qw, qz)], dtype=float)
+
+
+def contact_columns(id1, id2, is_wall, wall_names: dict, cx, cy, nx, ny, overlap, normal_force, shear_force,
+                    theta_r, moment, kr) -> dict:
+    """The export's contact columns from an engine's own contact state: normal_force and
+    shear_force are (x, y) force vectors on body 2, moment the rolling moment on body 2
+    (body 1 gets -moment). fn = force on body 2 along n, ft along t = (-ny, nx), mr the
+    moment on body 1. One formula for every engine."""
+    id1, id2 = np.asarray(id1, dtype=np.int64), np.asarray(id2, dtype=np.int64)
+    is_wall = np.asarray(is_wall, dtype=bool)
+    nx, ny = np.asarray(nx, float), np.asarray(ny, float)
+    nfx, nfy = (np.asarray(a, float) for a in normal_force)
+    sfx, sfy = (np.asarray(a, float) for a in shear_force)
+    zero = np.zeros(len(id1))
+    return dict(id1=id1, id2=id2, kind=np.where(is_wall, "wall", "particle"),
+                wall=np.array([wall_names.get(int(a), wall_names.get(int(b), "")) if w else ""
+                               for a, b, w in zip(id1, id2, is_wall)], dtype=object),
+                cx=np.asarray(cx, float), cy=np.asarray(cy, float), nx=nx, ny=ny,
+                overlap=np.asarray(overlap, float),
+                fn=nfx * nx + nfy * ny, ft=-sfx * ny + sfy * nx,
+                theta_r=np.where(is_wall, zero, np.asarray(theta_r, float)),
+                mr=np.where(is_wall, zero, -np.asarray(moment, float)),
+                kr=np.where(is_wall, zero, np.asarray(kr, float)))
+
+
+# ------------------------------------------------------------------ measures
+
+
+def n_particle_contacts(s: Snapshot) -> int:
+    """Real particle-particle contacts (touching, force >= 0)."""
+    return int(np.count_nonzero(s.contacts["kind"] == "particle"))
+
+
+def coordination_number(s: Snapshot) -> float:
+    """Z = 2M/N over all disks, M the particle-particle contacts (rattlers included)."""
+    return 2.0 * n_particle_contacts(s) / max(s.n_disks, 1)
+
+
+def kinetic_energy(s: Snapshot) -> float:
+    """Translational plus rotational kinetic energy of the disks [J]."""
+    b = s.bodies
+    return float(np.sum(0.5 * b["mass"] * (b["vx"] ** 2 + b["vy"] ** 2) + 0.5 * b["inertia"] * b["omega"] ** 2))
+
+
+def motion_energy(s: Snapshot) -> float:
+    """Kinetic energy [J] that says whether the packing still moves: translation of every
+    disk plus rotation of the disks that touch another disk. A disk with no particle
+    contact spins freely (no torque, so local damping never stops it); its spin says
+    nothing about the packing and is left out."""
+    b, c = s.bodies, s.contacts
+    part = c["kind"] == "particle"
+    touching = np.zeros(s.n_disks, dtype=bool)
+    index = {int(i): k for k, i in enumerate(b["id"])}
+    for ids in (c["id1"][part], c["id2"][part]):
+        touching[[index[int(i)] for i in ids]] = True
+    trans = 0.5 * b["mass"] * (b["vx"] ** 2 + b["vy"] ** 2)
+    rot = np.where(touching, 0.5 * b["inertia"] * b["omega"] ** 2, 0.0)
+    return float(np.sum(trans) + np.sum(rot))
+
+
+def unbalanced_force(s: Snapshot, gravity: float) -> float:
+    """Mean |net force| on a disk (contacts plus gravity) over the mean |contact force|:
+    0 at static equilibrium, about 1 or more in free motion; inf with no contact."""
+    b, c = s.bodies, s.contacts
+    net = np.hypot(b["fx"], b["fy"] - b["mass"] * gravity)
+    f = np.hypot(c["fn"], c["ft"])
+    mean_f = float(np.mean(f)) if len(f) else 0.0
+    return float(np.mean(net)) / mean_f if mean_f > 0 else float("inf")
+
+
+def stresses(wall_forces: dict, width: float, height: float) -> tuple[float, float]:
+    """sigma_v = top-wall force / width, sigma_h = mean side-wall force / height [N/m]."""
+    sv = abs(wall_forces["top"][1]) / width if "top" in wall_forces else 0.0
+    sh = 0.5 * (abs(wall_forces["left"][0]) + abs(wall_forces["right"][0])) / height if height > 0 else float("nan")
+    return sv, sh
