@@ -1,0 +1,209 @@
+"""A pure-Python stand-in engine: for testing the protocol only, never for results.
+
+It is not a physics engine. It offers exactly the engine seam (rollpack.engines) as a
+cheap, deterministic caricature in which every phase of the protocol reaches its steady
+criterion within a few tens of milliseconds of simulated time, and ``run(steps)`` costs
+the same whatever `steps` is:
+
+* ``add_disks`` (and ``start``, once the side walls are known) computes a target
+  packing on the floor y = 0: disks taken lowest first are laid in rows from the left
+  wall x = 0, each overlapping its row neighbour by ``EPS`` of the radii sum, and
+  dropped straight down onto the floor or the disks already laid (overlap ``EPS``
+  again), so particle and wall contacts exist;
+* ``run(steps)`` moves every disk exponentially toward its target with time constant
+  ``TAU`` (closed form), velocities dx/dt and net forces m*d2x/dt2 consistent with
+  that motion, no rotation;
+* contacts are the overlapping pairs (numpy, from the positions): fn = kn*overlap,
+  ft = 0, theta_r = 0, kr = model.kr(r1, r2); wall contacts likewise, no kr;
+* once the servo runs, the top wall's force relaxes toward the servo's force and the
+  wall toward the packing's top less force/kn; the bottom wall carries the weight of
+  the disks plus the top wall's force, the side walls ``K0``*sigma*height with
+  sigma = (top force + weight/2)/width.
+
+Everything is O(n**2): meant for tens to hundreds of disks. Checkpoints are
+``.standin.json`` files holding the whole state (floats round-trip exactly) and the
+law's and dynamics' (dt, gravity, damping) records, which loading checks.
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from ..export import atomic_write_bytes
+from ..model import CheckpointMismatch, check_record
+from ..snapshot import Snapshot, contact_columns
+
+TAU = 3e-3  #: relaxation time [s] of every motion
+EPS = 1e-3  #: target overlap as a fraction of the radii sum (or of the radius, at walls)
+K0 = 0.5  #: side-wall stress over vertical stress
+WALL_NORMALS = {"bottom": (0.0, 1.0), "left": (1.0, 0.0), "right": (-1.0, 0.0), "top": (0.0, -1.0)}
+
+
+class StandInEngine:
+    name = "standin"
+    version = "standin/1"
+    checkpoint_suffix = ".standin.json"
+
+    def __init__(self, model, dynamics):
+        self.model, self.dynamics = model, dynamics
+        self.damp_gravity = dynamics.damp_gravity
+        self.walls: dict[str, int] = {}  #: name -> body id (after the disks)
+        self.wall_pos: dict[str, float] = {}
+        self.servo = None  #: dict(force, speed, period) once started
+        self.top_force = 0.0
+        self._iter, self._time = 0, 0.0
+        self.x = self.y = self.r = self.tx = self.ty = np.zeros(0)
+
+    # -- building ---------------------------------------------------------------
+
+    def add_disks(self, x, y, r) -> None:
+        self.x, self.y, self.r = (np.array(a, dtype=float) for a in (x, y, r))
+        self._lay(float(np.max(self.x + self.r)))
+
+    def add_wall(self, name: str, position: float) -> None:
+        self.walls[name] = len(self.r) + len(self.walls)
+        self.wall_pos[name] = float(position)
+
+    def start(self) -> None:
+        if "right" in self.wall_pos:  # lay the target again between the actual side walls
+            self._lay(self.wall_pos["right"])
+
+    def _lay(self, width: float) -> None:
+        """The target packing: rows from x = 0 up to `width`, each disk dropped onto the pile."""
+        self.tx, self.ty = np.zeros(len(self.r)), np.zeros(len(self.r))
+        laid: list[int] = []
+        cursor = None  # x of the last disk of the current row
+        for j in np.argsort(self.y, kind="stable"):
+            rj = self.r[j]
+            if cursor is None:
+                xj = rj * (1 - EPS)
+            else:
+                xj = cursor + (self.r[laid[-1]] + rj) * (1 - EPS)
+                if xj + rj > width:
+                    xj = rj * (1 - EPS)
+            yj = rj * (1 - EPS)
+            for i in laid:
+                s = (self.r[i] + rj) * (1 - EPS)
+                dx = xj - self.tx[i]
+                if abs(dx) < s:
+                    yj = max(yj, self.ty[i] + math.sqrt(s * s - dx * dx))
+            self.tx[j], self.ty[j] = xj, yj
+            cursor = xj
+            laid.append(j)
+
+    def start_top_servo(self, force: float, speed: float, period: int = 10) -> None:
+        self.servo = dict(force=float(force), speed=float(speed), period=int(period))
+
+    def set_damp_gravity(self, on: bool) -> None:
+        self.damp_gravity = bool(on)
+
+    # -- running ----------------------------------------------------------------
+
+    def run(self, steps: int) -> None:
+        dt = int(steps) * self.dynamics.dt
+        decay = math.exp(-dt / TAU)
+        self.x = self.tx + (self.x - self.tx) * decay
+        self.y = self.ty + (self.y - self.ty) * decay
+        if self.servo is not None and "top" in self.walls:
+            f = self.servo["force"]
+            self.top_force = f + (self.top_force - f) * decay
+            goal = float(np.max(self.ty + self.r)) - f / self.model.normal.kn
+            self.wall_pos["top"] = goal + (self.wall_pos["top"] - goal) * decay
+        self._iter += int(steps)
+        self._time += dt
+
+    @property
+    def iter(self) -> int:
+        return self._iter
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    def timings(self) -> dict:
+        return {}
+
+    # -- reading ----------------------------------------------------------------
+
+    def _wall_forces(self, mass) -> dict:
+        weight = float(np.sum(mass)) * self.dynamics.gravity
+        top = self.wall_pos.get("top", float(np.max(self.y + self.r)))
+        height = top - self.wall_pos.get("bottom", 0.0)
+        width = self.wall_pos.get("right", 1.0) - self.wall_pos.get("left", 0.0)
+        side = K0 * (self.top_force + 0.5 * weight) / width * height
+        f = dict(bottom=(0.0, -(weight + self.top_force)), left=(-side, 0.0), right=(side, 0.0),
+                 top=(0.0, self.top_force))
+        return {k: f[k] for k in self.walls}
+
+    def _contacts(self) -> dict:
+        """Every overlapping disk pair (id1 < id2) and disk-wall pair (id1 the wall, n into the disk)."""
+        x, y, r = self.x, self.y, self.r
+        i, j = np.triu_indices(len(r), 1)
+        dist = np.hypot(x[j] - x[i], y[j] - y[i])
+        k = r[i] + r[j] - dist > 0
+        i, j, dist = i[k], j[k], dist[k]
+        parts = [(i, j, (x[j] - x[i]) / dist, (y[j] - y[i]) / dist, r[i] + r[j] - dist,
+                  np.array([self.model.kr(r[a], r[b]) for a, b in zip(i, j)], dtype=float))]
+        for name, wid in self.walls.items():
+            wnx, wny = WALL_NORMALS[name]
+            p = self.wall_pos[name]
+            d = np.nonzero(r - ((x - p) * wnx + (y - p) * wny) > 0)[0]
+            ov = r[d] - ((x[d] - p) * wnx + (y[d] - p) * wny)
+            parts.append((np.full(len(d), wid), d, np.full(len(d), wnx), np.full(len(d), wny), ov, np.zeros(len(d))))
+        id1, id2, nx, ny, ov, kr = (np.concatenate([part[c] for part in parts]) for c in range(6))
+        # body 2 is always a disk; the contact point lies midway through the overlap
+        cx, cy = x[id2] - nx * (r[id2] - 0.5 * ov), y[id2] - ny * (r[id2] - 0.5 * ov)
+        fn, zero = self.model.normal.kn * ov, np.zeros(len(ov))
+        return contact_columns(id1, id2, id1 >= len(r), {v: k for k, v in self.walls.items()}, cx, cy, nx, ny,
+                               ov, (fn * nx, fn * ny), (zero, zero), zero, zero, kr)
+
+    def snapshot(self, contacts: bool = True) -> Snapshot:
+        r = self.r
+        mass = self.model.areal_density * np.pi * r * r
+        rate = -1.0 / TAU
+        bodies = dict(id=np.arange(len(r)), x=self.x.copy(), y=self.y.copy(), radius=r.copy(), mass=mass,
+                      inertia=0.5 * mass * r * r, angle=np.zeros(len(r)),
+                      vx=rate * (self.x - self.tx), vy=rate * (self.y - self.ty), omega=np.zeros(len(r)),
+                      fx=mass * rate * rate * (self.x - self.tx),
+                      fy=mass * rate * rate * (self.y - self.ty) + mass * self.dynamics.gravity,
+                      torque=np.zeros(len(r)))
+        forces = self._wall_forces(mass)
+        walls = {k: dict(position=self.wall_pos[k], fx=forces[k][0], fy=forces[k][1]) for k in self.walls}
+        return Snapshot(self._iter, self._time, bodies, walls, self._contacts() if contacts else None)
+
+    # -- saving -----------------------------------------------------------------
+
+    @staticmethod
+    def _dynamics_record(dynamics) -> dict:
+        return {k: v for k, v in dynamics.record().items() if k != "damp_gravity"}
+
+    def save(self, path: str) -> None:
+        state = dict(engine=self.name, version=self.version, law=self.model.record(),
+                     dynamics=self._dynamics_record(self.dynamics), iter=self._iter, time=self._time,
+                     damp_gravity=self.damp_gravity, walls=self.walls, wall_pos=self.wall_pos,
+                     servo=self.servo, top_force=self.top_force,
+                     **{k: getattr(self, k).tolist() for k in ("x", "y", "r", "tx", "ty")})
+        atomic_write_bytes(path, json.dumps(state, sort_keys=True).encode(), fault_point="scene")
+
+    @classmethod
+    def load(cls, path: str, model, dynamics) -> "StandInEngine":
+        try:
+            with open(path) as f:
+                st = json.load(f)
+        except (OSError, ValueError) as e:
+            raise CheckpointMismatch(f"{path} is not a standin checkpoint: {e}") from None
+        if not isinstance(st, dict) or st.get("engine") != cls.name:
+            got = st.get("engine") if isinstance(st, dict) else None
+            raise CheckpointMismatch(f"checkpoint {path} was written by engine {got!r}, not standin")
+        check_record("law", st["law"], model.record(), path)
+        check_record("dynamics", st["dynamics"], cls._dynamics_record(dynamics), path)
+        eng = cls(model, dynamics)
+        for k in ("x", "y", "r", "tx", "ty"):
+            setattr(eng, k, np.array(st[k], dtype=float))
+        eng._iter, eng._time, eng.damp_gravity = int(st["iter"]), float(st["time"]), bool(st["damp_gravity"])
+        eng.walls = {k: int(v) for k, v in st["walls"].items()}
+        eng.wall_pos = {k: float(v) for k, v in st["wall_pos"].items()}
+        eng.servo, eng.top_force = st["servo"], float(st["top_force"])
+        return eng
