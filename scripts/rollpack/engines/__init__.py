@@ -22,6 +22,14 @@ the protocol in milliseconds, never for results).
 """
 from __future__ import annotations
 
+import os
+
+# Both engines share one OpenMP runtime in a process, and YADE must find it set to one
+# thread (its per-thread force buffers make the summation order vary otherwise; with a
+# runtime already started at the machine's core count it can crash). The native engine
+# sets its own count per run, so one thread as the process default costs it nothing.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 ENGINES = ("native", "yade", "standin")
 
 #: the engine-only options each engine accepts (run parameters of the same names)

@@ -121,7 +121,12 @@ class YadeEngine:
     # -- running ----------------------------------------------------------------
 
     def run(self, steps: int) -> None:
-        self.O.run(int(steps), True)
+        if steps <= 100:
+            # O.run starts and joins YADE's worker thread, tens of ms each time; O.step does not
+            for _ in range(int(steps)):
+                self.O.step()
+        else:
+            self.O.run(int(steps), True)
 
     @property
     def iter(self) -> int:
