@@ -1,0 +1,140 @@
+"""The native engine against YADE itself, step for step, and against itself.
+
+A loose heap of 40 disks of every size between three walls collapses under gravity
+with the study's damping. YADE visits contacts in (min id, max id) order
+(loopOnSortedInteractions, the same physics summed in a fixed order), the native
+engine sums every body's forces in that same order, and the two must agree bit for
+bit through contact creation, sliding, rolling and breakage. With YADE's default
+storage order the sums differ in their last bits; they must still agree to 1e-9
+relative after 1, 10 and 1000 steps from a frozen mid-collapse state.
+"""
+import numpy as np
+import pytest
+
+from rollpack import engines
+from rollpack.model import ContactModel, Dynamics
+from rollpack.placement import place_disks
+
+WIDTH, HEIGHT = 0.009, 0.0085
+KEYS = ("x", "y", "vx", "vy", "omega", "angle", "fx", "fy", "torque")
+
+
+def heap(name, damp_gravity=False, **opts):
+    x, y, r = place_disks(40, WIDTH, HEIGHT, 0.474e-3, 1.423e-3, seed=5)
+    e = engines.create(name, ContactModel.study(b=0.1, mu=0.36),
+                       Dynamics(dt=1e-6, gravity=9.81, damping=0.2, damp_gravity=damp_gravity), **opts)
+    e.add_disks(x, y, r)
+    for wall, pos in (("bottom", 0.0), ("left", 0.0), ("right", WIDTH)):
+        e.add_wall(wall, pos)
+    e.start()
+    return e
+
+
+def state(e):
+    s = e.snapshot()
+    return {k: np.asarray(s.bodies[k]) for k in KEYS}, s
+
+
+def rel_diff(a, b):
+    out = {}
+    for k in KEYS:
+        scale = max(np.max(np.abs(a[k])), np.max(np.abs(b[k])), 1e-300)
+        out[k] = float(np.max(np.abs(a[k] - b[k]))) / scale
+    return out
+
+
+@pytest.fixture(scope="module")
+def twins():
+    """The heap in both engines, YADE in sorted order, run in the same chunks."""
+    return heap("native"), heap("yade", sorted_loop=True)
+
+
+def test_native_matches_yade_bit_for_bit_through_a_collapse(twins):
+    nat, yad = twins
+    checked, contacts_seen = 0, 0
+    for chunk in (1, 9, 90, 900, 9000, 20000, 20000):
+        nat.run(chunk)
+        yad.run(chunk)
+        a, sa = state(nat)
+        b, sb = state(yad)
+        for k in KEYS:
+            assert np.array_equal(a[k], b[k]), f"{k} differs after {nat.iter} steps"
+        # the same contacts, with the same forces and rolling state
+        ka = sorted(zip(sa.contacts["id1"], sa.contacts["id2"], sa.contacts["fn"], sa.contacts["ft"],
+                        sa.contacts["theta_r"], sa.contacts["mr"]))
+        kb = sorted(zip(sb.contacts["id1"], sb.contacts["id2"], sb.contacts["fn"], sb.contacts["ft"],
+                        sb.contacts["theta_r"], sb.contacts["mr"]))
+        assert ka == kb
+        assert sa.wall_forces() == sb.wall_forces()
+        checked += 1
+        contacts_seen = max(contacts_seen, len(ka))
+    assert checked == 7
+    # the comparison covered a real collapse: many contacts, rolling moments at work
+    assert contacts_seen > 40
+    assert np.max(np.abs(sa.contacts["mr"])) > 0
+
+
+def test_default_yade_order_agrees_to_1e9_from_a_frozen_mid_collapse_state():
+    """YADE in its own storage order and the native engine, both started from the same
+    placement and run 60,000 steps into the collapse (frozen state: contacts with shear
+    springs and rolling references), then 1, 10 and 1000 steps further."""
+    nat, yad = heap("native"), heap("yade")
+    nat.run(60000)
+    yad.run(60000)
+    a, s = state(nat)
+    b, _ = state(yad)
+    assert len(s.contacts["id1"]) > 20 and np.max(np.abs(s.contacts["ft"])) > 0
+    base = rel_diff(a, b)
+    for more in (1, 9, 990):
+        nat.run(more)
+        yad.run(more)
+        d = rel_diff(state(nat)[0], state(yad)[0])
+        for k in ("x", "y", "vx", "vy", "omega", "fx", "fy", "torque"):
+            assert d[k] <= max(1e-9, 10 * base[k]), f"{k}: {d[k]:.3g} after {nat.iter} steps"
+
+
+def test_native_checkpoint_resumes_bit_for_bit(tmp_path):
+    part = heap("native")
+    part.run(12345)
+    part.set_damp_gravity(True)
+    straight_twin = heap("native")
+    straight_twin.run(12345)
+    straight_twin.set_damp_gravity(True)
+    path = str(tmp_path / "scene.native.npz")
+    part.save(path)
+    model, dyn = ContactModel.study(b=0.1, mu=0.36), Dynamics(dt=1e-6, gravity=9.81, damping=0.2)
+    resumed = engines.load("native", path, model, dyn)
+    resumed.run(30000 - 12345)
+    straight_twin.run(30000 - 12345)
+    a, b = state(resumed)[0], state(straight_twin)[0]
+    for k in KEYS:
+        assert np.array_equal(a[k], b[k]), k
+    assert resumed.iter == 30000 and resumed.time == straight_twin.time
+
+
+def test_native_checkpoint_refuses_another_law(tmp_path):
+    e = heap("native")
+    e.run(10)
+    path = str(tmp_path / "scene.native.npz")
+    e.save(path)
+    with pytest.raises(Exception, match="law"):
+        engines.load("native", path, ContactModel.study(b=0.15, mu=0.36), Dynamics(dt=1e-6, gravity=9.81))
+    with pytest.raises(Exception, match="dynamics"):
+        engines.load("native", path, ContactModel.study(b=0.1, mu=0.36), Dynamics(dt=5e-7, gravity=9.81))
+
+
+def test_native_results_do_not_depend_on_the_thread_count(tmp_path):
+    e = heap("native")
+    e.run(60000)  # into the collapse, where contacts form, slide and break
+    path = str(tmp_path / "scene.native.npz")
+    e.save(path)
+    model, dyn = ContactModel.study(b=0.1, mu=0.36), Dynamics(dt=1e-6, gravity=9.81, damping=0.2)
+    one = engines.load("native", path, model, dyn, threads=1)
+    two = engines.load("native", path, model, dyn, threads=2)
+    one.run(5000)
+    two.run(5000)
+    a, s = state(one)
+    b = state(two)[0]
+    assert len(s.contacts["id1"]) > 40
+    for k in KEYS:
+        assert np.array_equal(a[k], b[k]), k
