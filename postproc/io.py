@@ -1,4 +1,4 @@
-"""Reading and validating a run folder; atomic file writes.
+"""Reading and validating a run folder; atomic file writes (through rollpack_io).
 
 A run folder (written by the simulation) holds ``particles.csv``,
 ``contacts.csv``, ``walls.csv``, ``history.csv`` and ``summary.json``; the
@@ -14,13 +14,14 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
 import numpy as np
 import pandas as pd
+
+import rollpack_io  # the repository root's one atomic writer and JSON rule (standard library only)
 
 from .errors import PostprocError
 
@@ -239,54 +240,26 @@ def as_float(value) -> float:
 # --------------------------------------------------------------------------
 
 def atomic_write(path: str | os.PathLike, write: Callable, binary: bool = False) -> None:
-    """Call ``write(fh)`` on a temporary file in the target folder, then rename.
+    """Call ``write(fh)`` on a temporary file in the target folder, then rename
+    (rollpack's one atomic writer, :func:`rollpack_io.atomic_write`).
 
     Readers (e.g. an aggregate running while a run is re-analysed) thus see
     either the old or the new file, never a half-written one.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb" if binary else "w",
-                       **({} if binary else {"encoding": "utf-8", "newline": ""})) as fh:
-            write(fh)
-        # mkstemp creates 0600 files; results should be readable like any other.
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    rollpack_io.atomic_write(path, write, binary=binary)
 
 
-def to_jsonable(obj):
-    """Convert numpy scalars/arrays to Python; NaN and inf become ``None``."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
+#: numpy values to plain Python, NaN and inf to None (rollpack's one JSON rule)
+to_jsonable = rollpack_io.to_jsonable
 
 
 def write_json(path: str | os.PathLike, obj) -> None:
-    """Write strict JSON (NaN -> null) atomically."""
-    text = json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n"
-    atomic_write(path, lambda fh: fh.write(text))
+    """Write strict JSON atomically, as every rollpack file: NaN (and inf) written as null."""
+    rollpack_io.write_json(path, obj)
 
 
 def write_text(path: str | os.PathLike, text: str) -> None:
-    atomic_write(path, lambda fh: fh.write(text))
+    rollpack_io.atomic_write(path, text)
 
 
 def write_csv(path: str | os.PathLike, df: pd.DataFrame) -> None:

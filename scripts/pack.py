@@ -3,6 +3,7 @@
 
     /usr/bin/python3 scripts/pack.py b=0.05 mu=0.36 n=1000 seed=1 out=runs/demo
     yade -n -x scripts/pack.py          # with YADE_BATCH=table:line (yade-batch does this)
+    yade-batch params/smoke.table scripts/pack.py   # each row -> runs/smoke/<row name>/ (no out column)
 
 Parameters and their defaults: scripts/rollpack/params.py (and the README).
 Exit codes: 0 done (or already done), 2 bad input or folder in use, 1 failure.
@@ -13,7 +14,8 @@ import sys
 # under `yade -x` the script is exec'd in YADE's globals, where __file__ is YADE's own
 _me = globals().get("__file__", "")
 HERE = os.path.dirname(os.path.abspath(_me if os.path.basename(_me) == "pack.py" else sys.argv[0]))
-sys.path[:0] = [HERE, os.path.join(os.path.dirname(HERE), "yade-law")]
+# rollpack's modules, the YADE law and the repository root (rollpack_io, the one atomic writer)
+sys.path[:0] = [HERE, os.path.join(os.path.dirname(HERE), "yade-law"), os.path.dirname(HERE)]
 
 from rollpack.params import ParameterError, check_output_folder, read  # noqa: E402
 

@@ -22,7 +22,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path[:0] = [HERE]
 
-import sweep as sw  # noqa: E402
+import sweep as sw  # noqa: E402  (puts the repository root on sys.path too)
+import rollpack_io  # noqa: E402
 
 
 def sbatch_header(name: str, a, extra: list) -> list:
@@ -34,10 +35,8 @@ def sbatch_header(name: str, a, extra: list) -> list:
 
 
 def write(path: str, lines: list) -> None:
-    with open(path + ".tmp", "w") as f:
-        f.write("\n".join(lines) + "\n")
-    os.chmod(path + ".tmp", 0o755)
-    os.replace(path + ".tmp", path)
+    """A job script (or list) written atomically by rollpack's one writer, executable."""
+    rollpack_io.atomic_write(path, "\n".join(lines) + "\n", mode=0o755)
 
 
 def submit(script: str, *flags) -> str:
@@ -57,12 +56,13 @@ def main(argv=None) -> int:
     ap.add_argument("--wait", action="store_true", help="wait for the aggregation job and report")
     a = ap.parse_args(argv)
     try:
-        header, rows = sw.read_table(a.table)
+        t = sw.read_table(a.table)
+        rows = t.rows
         sweep = os.path.abspath(a.sweep)
         logs, jobs = os.path.join(sweep, "logs"), os.path.join(sweep, "slurm")
         os.makedirs(logs, exist_ok=True)
         os.makedirs(jobs, exist_ok=True)
-        pending, todo, done = sw.pending_table(header, rows, sweep)
+        pending, todo, done = sw.pending_table(t, sweep)
     except sw.TableError as e:
         print(f"slurm_sweep: error: {e}", file=sys.stderr)
         return 2

@@ -4,13 +4,16 @@
     /usr/bin/python3 scripts/sweep.py TABLE SWEEP_DIR [--jobs N] [--no-aggregate]
     /usr/bin/python3 scripts/sweep.py --check TABLE        # validate only
 
-* The table is checked whole before anything runs: a missing or unknown
-  column, a row with too many or too few values, a value that is not a number
-  where a number is needed stop the sweep with a message naming table, line
-  and column.
+* The table is a yade-batch table, read by rollpack.table (YADE's format: #
+  comments, a header line, description, '!' columns, '=' for the previous
+  row's value, '*' for the default, values that are Python expressions). It is
+  checked whole before anything runs: an unknown column, a row with too many or
+  too few values, a value that is not a number where a number is needed stop
+  the sweep with a message naming table, line and column.
 * Each row runs scripts/pack.py (through yade-batch, one thread per job, as
-  many jobs as cores) into SWEEP_DIR/<name from its parameters>/; its log is
-  SWEEP_DIR/logs/<name>.log.
+  many jobs as cores) into SWEEP_DIR/<row name>/ (rollpack.params.row_name,
+  from its parameters: the folder yade-batch alone would give it under
+  runs/<table name>/); its log is SWEEP_DIR/logs/<name>.log.
 * Rows whose folder holds a finished run are skipped; interrupted rows resume
   from their checkpoints; a row that fails (say, an invalid value) is reported
   at the end with its log and does not stop the others.
@@ -18,94 +21,58 @@
 Exit status: 0 all rows finished, 1 some row failed, 2 bad table.
 """
 import argparse
-import ast
 import json
-import math
 import os
-import re
 import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-sys.path[:0] = [HERE, os.path.join(ROOT, "yade-law")]
+sys.path[:0] = [HERE, os.path.join(ROOT, "yade-law"), ROOT]
 
+import rollpack_io  # noqa: E402
+from rollpack import table as tables  # noqa: E402
 from rollpack.params import DEFAULTS  # noqa: E402
+from rollpack.params import row_name as _row_name  # noqa: E402
 
 PY = "/usr/bin/python3"
-#: parameters that name a row's folder, in this order; others are appended when not default
-NAME_KEYS = ("b", "mu", "n", "seed")
 SET_BY_SWEEP = ("out",)
 
-
-class TableError(ValueError):
-    pass
+TableError = tables.TableError
 
 
-def _value(text: str):
-    """A table value the way readParamsFromTable reads it (a Python expression over math)."""
-    try:
-        return eval(text, dict(math.__dict__, __builtins__={}))  # noqa: S307 (the same rule as YADE's)
-    except Exception:
-        try:
-            return ast.literal_eval(text)
-        except Exception:
-            return text
-
-
-def read_table(path: str) -> list:
-    """[(line number, {column: text})] of a yade-batch table, checked for shape and types."""
-    try:
-        with open(path) as f:
-            raw = f.read().splitlines()
-    except OSError as e:
-        raise TableError(f"table {path} cannot be read: {e.strerror}") from None
-    header, rows = None, []
-    for k, line in enumerate(raw, start=1):
-        text = re.sub(r"#.*", "", line).strip()
-        if not text:
-            continue
-        fields = text.split()
-        if header is None:
-            header = fields
-            bad = [c for c in header if c != "description" and not c.startswith("!") and c not in DEFAULTS]
-            if bad:
-                raise TableError(f"{path}:{k}: unknown column(s) {', '.join(bad)}; known: "
-                                 f"{', '.join(sorted(DEFAULTS))}")
-            set_here = [c for c in header if c in SET_BY_SWEEP]
-            if set_here:
-                raise TableError(f"{path}:{k}: column {set_here[0]} is set by the sweep (each row gets "
-                                 f"its own folder); remove it")
-            if len(set(header)) != len(header):
-                raise TableError(f"{path}:{k}: a column appears twice")
-            continue
-        if len(fields) != len(header):
-            raise TableError(f"{path}:{k}: {len(fields)} values for {len(header)} columns "
-                             f"({' '.join(header)})")
-        row = dict(zip(header, fields))
-        for c, v in row.items():
-            if c == "description" or c.startswith("!") or v == "*":
+def read_table(path: str) -> tables.Table:
+    """The yade-batch table at `path` (rollpack.table), checked whole for the sweep: known
+    columns, none set by the sweep, every row's values of the right kind, at least one row."""
+    t = tables.read(path)
+    t.check_columns(DEFAULTS)
+    set_here = [c for c in t.header if c in SET_BY_SWEEP]
+    if set_here:
+        raise TableError(f"{path}:{t.header_line}: column {set_here[0]} is set by the sweep (each row gets "
+                         f"its own folder); remove it")
+    if not t.rows:
+        raise TableError(f"table {path} has no rows")
+    for row in t.rows:
+        for c, v in row.texts.items():
+            if not tables.is_parameter(c) or v == "*":
                 continue
             want = DEFAULTS[c]
-            got = _value(v)
+            try:
+                got = tables.evaluate(v)
+            except Exception:
+                got = None
             if isinstance(want, (int, float)) and not isinstance(want, bool):
                 if isinstance(got, bool) or not isinstance(got, (int, float)):
-                    raise TableError(f"{path}:{k}: column {c} needs a number, got {v!r}")
+                    raise TableError(f"{path}:{row.line}: column {c} needs a number, got {v!r}")
             elif isinstance(want, str) and not isinstance(got, str):
-                raise TableError(f"{path}:{k}: column {c} needs a quoted string, got {v!r}")
-        rows.append((k, row))
-    if header is None:
-        raise TableError(f"table {path} has no header line")
-    if not rows:
-        raise TableError(f"table {path} has no rows")
-    return header, rows
+                raise TableError(f"{path}:{row.line}: column {c} needs a quoted string, got {v!r}")
+    return t
 
 
-def row_name(row: dict) -> str:
-    vals = {c: _value(v) for c, v in row.items() if c in DEFAULTS and v != "*"}
-    parts = [f"{k}={vals.get(k, DEFAULTS[k])}" for k in NAME_KEYS]
-    parts += [f"{k}={vals[k]}" for k in sorted(vals) if k not in NAME_KEYS and vals[k] != DEFAULTS[k]]
-    return "_".join(parts).replace("/", "-")
+def row_name(row: tables.Row) -> str:
+    """The row's folder below the sweep: rollpack.params.row_name, the name a table row gets
+    wherever it runs (here, or by yade-batch under runs/<table name>/)."""
+    return _row_name(row.values())
 
 
 def finished(folder: str) -> bool:
@@ -116,13 +83,14 @@ def finished(folder: str) -> bool:
         return False
 
 
-def pending_table(header, rows, sweep: str) -> tuple:
-    """Write SWEEP_DIR/.pending.table: the rows still to run, each with its out folder."""
-    cols = [c for c in header if c != "description"]
+def pending_table(t: tables.Table, sweep: str) -> tuple:
+    """Write SWEEP_DIR/.pending.table: the rows still to run, each with its out folder
+    (values as written, '=' resolved, so a row never depends on one that is not there)."""
+    cols = [c for c in t.header if c != "description"]
     todo, done = [], []
-    for k, row in rows:
+    for row in t.rows:
         name = row_name(row)
-        (done if finished(os.path.join(sweep, name)) else todo).append((k, name, row))
+        (done if finished(os.path.join(sweep, name)) else todo).append((row.line, name, row))
     names = [n for _, n, _ in todo + done]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
@@ -131,11 +99,8 @@ def pending_table(header, rows, sweep: str) -> tuple:
     lines = ["description " + " ".join(cols + ["out"])]
     for _, name, row in todo:
         out = repr(os.path.join(sweep, name))
-        lines.append(" ".join([name] + [row[c] for c in cols] + [out]))
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        f.write("\n".join(lines) + "\n")
-    os.replace(tmp, path)
+        lines.append(" ".join([name] + [row.texts[c] for c in cols] + [out]))
+    rollpack_io.atomic_write(path, "\n".join(lines) + "\n")
     return path, todo, done
 
 
@@ -162,12 +127,13 @@ def main(argv=None) -> int:
                     help="run nothing: report finished and failed rows, then aggregate (the SLURM aggregation job)")
     a = ap.parse_args(argv)
     try:
-        header, rows = read_table(a.table)
+        t = read_table(a.table)
     except TableError as e:
         print(f"sweep: error: {e}", file=sys.stderr)
         return 2
+    rows = t.rows
     if a.check:
-        print(f"sweep: {a.table}: {len(rows)} rows, columns {' '.join(header)}: ok")
+        print(f"sweep: {a.table}: {len(rows)} rows, columns {' '.join(t.header)}: ok")
         return 0
     if not a.sweep:
         ap.error("SWEEP_DIR is required")
@@ -175,7 +141,7 @@ def main(argv=None) -> int:
     logs = os.path.join(sweep, "logs")
     try:
         os.makedirs(logs, exist_ok=True)
-        path, todo, done = pending_table(header, rows, sweep)
+        path, todo, done = pending_table(t, sweep)
     except TableError as e:
         print(f"sweep: error: {e}", file=sys.stderr)
         return 2

@@ -2,14 +2,15 @@
 import glob
 import json
 import os
+import re
 import signal
 import subprocess
-import time
 
 import pandas as pd
 import pytest
 
 import runs
+from rollpack import params
 
 SWEEP = os.path.join(runs.ROOT, "scripts", "sweep.py")
 
@@ -23,11 +24,36 @@ BAD_RUNS = [
     (["n=0"], "parameter n=0 must be a positive integer"),
     (["n=-5"], "parameter n=-5 must be a positive integer"),
     (["n=12.5"], "parameter n must be an integer"),
+    (["seed=-1"], "parameter seed=-1 must be >= 0"),
+    (["seed=1.5"], "parameter seed must be an integer"),
     (["dt=0"], "parameter dt=0 must be > 0"),
     (["dt=1e-5"], "above the stability limit"),
     (["sigma_v=0"], "parameter sigma_v=0 must be > 0"),
     (["sigma_v=-1e5"], "parameter sigma_v=-100000.0 must be > 0"),
     (["mu=abc"], "parameter mu must be a finite number"),
+    (["damping=1"], "parameter damping=1 must lie in [0, 1)"),
+    (["gravity=-9.81"], "parameter gravity=-9.81 must be >= 0"),
+    (["kn=0"], "parameter kn=0 must be > 0"),
+    (["ks=-1"], "parameter ks=-1 must be > 0"),
+    (["areal_density=0"], "parameter areal_density=0 must be > 0"),
+    (["d_min=0"], "parameter d_min=0 must be > 0"),
+    (["d_max=4e-4"], "parameter d_max=0.0004 must be >= d_min"),
+    (["checkpoint_interval=0"], "parameter checkpoint_interval=0 must be > 0"),
+    (["progress_interval=-5"], "parameter progress_interval=-5 must be > 0"),
+    (["sample_interval=0"], "parameter sample_interval=0 must be > 0"),
+    (["steady_window=1e-3"], "parameter steady_window=0.001 must span at least two samples"),
+    (["nu_tol=0"], "parameter nu_tol=0 must be > 0"),
+    (["z_tol=0"], "parameter z_tol=0 must be > 0"),
+    (["ke_tol=-1e-4"], "parameter ke_tol=-0.0001 must be > 0"),
+    (["sigma_tol=0"], "parameter sigma_tol=0 must be > 0"),
+    (["max_phase_time=0.04"], "parameter max_phase_time=0.04 must exceed steady_window"),
+    (["servo_speed=0"], "parameter servo_speed=0 must be > 0"),
+    (["engine=foo"], "parameter engine='foo' is not an engine"),
+    (["threads=0"], "parameter threads=0 must be >= 1"),
+    (["threads=1.5"], "parameter threads must be an integer"),
+    (["neighbour_skin=0"], "parameter neighbour_skin=0 must be nonzero"),
+    (["verlet_dist=0"], "parameter verlet_dist=0 must be nonzero"),
+    (["out="], "parameter out must be a folder name"),
     (["d_max=5e-3", "d_min=4e-3", "n=500"], "cannot take n=500 disks"),
     (["out=/proc/rollpack-cannot-write"], "output folder '/proc/rollpack-cannot-write' cannot be written"),
     (["b"], "is not of the form name=value"),
@@ -38,17 +64,40 @@ BAD_RUNS = [
 def test_bad_input_is_refused_before_simulating(tmp_path, args, message):
     out = tmp_path / "run"
     words = [f"out={out}"] + args if not any(a.startswith("out=") for a in args) else args
-    t0 = time.time()
-    r = subprocess.run([runs.PY, runs.PACK, *words], capture_output=True, text=True, cwd=runs.ROOT, timeout=120)
+    r = subprocess.run([runs.PY, runs.PACK, *words], capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert r.returncode == 2, r.stdout + r.stderr
     assert message in r.stderr, r.stderr
     assert "placed" not in r.stdout  # no simulation started
     assert not (out / "checkpoint").exists() and not (out / "summary.json").exists()
-    assert time.time() - t0 < 60
+    assert not (tmp_path / "runs").exists()  # nor any other folder made
 
 
-def test_all_bad_inputs_counted():
-    assert len(BAD_RUNS) >= 14
+def parameters_with_a_rule() -> set:
+    """Every parameter that validate() refuses some value of, found by trying values of the
+    parameter's own type (numbers for a number, words for a word) and keeping the refusals
+    that name the parameter itself: derived from the code, not listed here."""
+    found = set()
+    for k, default in params.DEFAULTS.items():
+        probes = ["", "foo"] if isinstance(default, str) else [0, -1, -0.5, 0.5, 1.5, 1e6]
+        for v in probes:
+            try:
+                params.validate({k: v})
+            except params.ParameterError as e:
+                if re.match(rf"parameter {re.escape(k)}\b", str(e)):
+                    found.add(k)
+    return found
+
+
+def test_every_parameter_with_a_rule_has_a_bad_input_case():
+    """A rule added to params.validate without a case above fails here, naming the parameter."""
+    covered = set()
+    for args, message in BAD_RUNS:
+        m = re.match(r"parameter (\w+)", message)
+        if m and any(a.split("=")[0] == m.group(1) for a in args):
+            covered.add(m.group(1))
+    ruled = parameters_with_a_rule()
+    assert {"engine", "threads", "neighbour_skin", "out"} <= ruled  # the probe finds string rules and new ones
+    assert ruled - covered == set(), f"parameters with a rule but no bad-input case: {sorted(ruled - covered)}"
 
 
 BAD_TABLES = [
@@ -82,6 +131,57 @@ def test_unknown_column_through_yade_batch_is_refused(tmp_path):
     assert "speed" in r.stderr and "t.table" in r.stderr
 
 
+def test_table_reader_reads_what_yade_batch_reads(tmp_path):
+    """rollpack.table on YADE's format: comments anywhere, blank lines counted, a header,
+    '=' for the previous row's value, '*' for the default, Python expressions over math,
+    '!' columns for yade-batch, descriptions made as YADE makes them."""
+    from rollpack import table
+    t = tmp_path / "t.table"
+    t.write_text("# a comment line\n\nb! mu !THREADS n   # the header\n"
+                 "0.1 0.36 1 30\n\n# between rows\n= 2*0.04 = =   # '=': the row above\n"
+                 "sqrt(0.01) * 1 30\n")
+    tab = table.read(str(t))
+    assert tab.header == ["b", "mu", "!THREADS", "n"] and tab.header_line == 3
+    assert [r.line for r in tab.rows] == [4, 7, 8]
+    assert [r.description for r in tab.rows] == ["b=0.1", "b=0.1__line=7__", "b=sqrt(0.01)"]
+    assert tab.row(4).values() == {"b": 0.1, "mu": 0.36, "n": 30}
+    assert tab.row(7).values() == {"b": 0.1, "mu": 0.08, "n": 30}
+    assert tab.row(8).values() == {"b": pytest.approx(0.1), "n": 30}  # '*': mu is left to its default
+    assert table.parse_batch(f"{t}:7") == (str(t), 7)
+    bad = tmp_path / "bad.table"
+    bad.write_text("description engine\nx native\n")  # YADE evaluates values: a string needs quotes
+    with pytest.raises(table.TableError, match=r"bad.table:2: column engine: 'native' is not a Python"):
+        table.read(str(bad)).row(2).values()
+    bad.write_text("b mu\n= 0.3\n")
+    with pytest.raises(table.TableError, match="bad.table:2: column b is '='"):
+        table.read(str(bad))
+
+
+def test_yade_batch_on_a_table_without_out_runs_every_row_in_its_own_folder(tmp_path):
+    """`yade-batch TABLE scripts/pack.py`, the real command: each row runs in
+    runs/<table name>/<row name>/, the folder `make sweep` would give it."""
+    table = tmp_path / "tiny.table"
+    table.write_text("description b mu n seed dt engine\n"
+                     "tiny-a 0.0 0.36 30 1 1e-6 'native'\n"
+                     "tiny-b 0.1 = = = = =\n")
+    env = {k: v for k, v in os.environ.items() if k != "YADE_BATCH"}
+    r = subprocess.run(["yade-batch", "--jobs=2", "--job-threads=1", "--nice=0", f"--log={tmp_path}/@.log",
+                        str(table), runs.PACK], capture_output=True, text=True, cwd=tmp_path, env=env,
+                       stdin=subprocess.DEVNULL, timeout=900)
+    logs = {n: (tmp_path / f"{n}.log").read_text() if (tmp_path / f"{n}.log").exists() else "no log"
+            for n in ("tiny-a", "tiny-b")}
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    for desc, name in (("tiny-a", "b=0.0_mu=0.36_n=30_seed=1_dt=1e-06"),
+                       ("tiny-b", "b=0.1_mu=0.36_n=30_seed=1_dt=1e-06")):
+        folder = tmp_path / "runs" / "tiny" / name
+        assert (folder / "summary.json").exists(), logs[desc][-2000:]
+        s = runs.summary(str(folder))
+        assert s["finished"] and s["engine"] == "native" and s["n"] == 30, logs[desc][-2000:]
+        assert s["yade_batch"] == f"{table}:{2 if desc == 'tiny-a' else 3}"
+    assert sorted(p.name for p in (tmp_path / "runs" / "tiny").iterdir()) == [
+        "b=0.0_mu=0.36_n=30_seed=1_dt=1e-06", "b=0.1_mu=0.36_n=30_seed=1_dt=1e-06"]
+
+
 # ------------------------------------------------------------------ interruption
 
 
@@ -101,11 +201,24 @@ def checkpointed(out):
         return {"phase": "", "history": []}
 
 
-def kill_when(proc, predicate, timeout=600):
-    assert runs.wait_for(lambda: predicate() or proc.poll() is not None, timeout)
-    assert proc.poll() is None, "the run ended before it could be killed"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+def killed_at(out, point, **params):
+    """A run on `out` that kills itself (SIGKILL) on reaching the named point (rollpack.faults):
+    however fast the engine, it dies exactly there."""
+    p = runs.start(out, env=dict(ROLLPACK_KILL_AT=point), **params)
+    code = p.wait(timeout=900)
+    assert code == -signal.SIGKILL, f"the run did not die at {point} (exit {code}): " + open(out + ".log").read()[-2000:]
+    complete_files_parse(out)
+
+
+def stopped_at(out, point, **params):
+    """A run on `out` frozen (SIGSTOP) at the named point, holding what it holds there;
+    returns its Popen once it has stopped (the caller kills it)."""
+    p = runs.start(out, env=dict(ROLLPACK_STOP_AT=point), **params)
+    pid, status = os.waitpid(p.pid, os.WUNTRACED)  # returns when the run stops (or, wrongly, ends)
+    if not os.WIFSTOPPED(status):
+        p.returncode = os.waitstatus_to_exitcode(status)
+        raise AssertionError(f"the run ended before reaching {point}: " + open(out + ".log").read()[-2000:])
+    return p
 
 
 def test_killed_runs_resume_to_a_complete_converged_result(tmp_path, packed):
@@ -113,37 +226,18 @@ def test_killed_runs_resume_to_a_complete_converged_result(tmp_path, packed):
     written, during deposition, while the deposited export is written, and during
     compression; each restart on the same folder goes on, and the last finishes."""
     out = str(tmp_path / "run")
-
-    def phase():
-        return checkpointed(out)["phase"]
-
-    def simulated():
-        h = checkpointed(out)["history"]
-        return h[-1]["time"] if h else 0.0
-
-    kills = 0
-    for fault in ("placement", "scene", "state.json"):  # self-inflicted, at the worst moments
-        p = runs.start(out, env=dict(ROLLPACK_KILL_AT=fault), checkpoint_interval=2)
-        assert p.wait(timeout=600) == -signal.SIGKILL, fault
-        complete_files_parse(out)
-        kills += 1
-    p = runs.start(out, checkpoint_interval=2)
-    kill_when(p, lambda: phase() == "deposition" and simulated() > 0.03)
-    kills += 1
-    complete_files_parse(out)
-    p = runs.start(out, env=dict(ROLLPACK_KILL_AT="contacts.csv"), checkpoint_interval=2)
-    assert p.wait(timeout=600) == -signal.SIGKILL
-    assert not os.path.exists(os.path.join(out, "deposited", "summary.json"))  # not yet complete
-    complete_files_parse(out)
-    kills += 1
-    p = runs.start(out, checkpoint_interval=2)
-    kill_when(p, lambda: phase() == "compression")
-    kills += 1
-    complete_files_parse(out)
-    r = runs.run(out, checkpoint_interval=2)
+    points = ("placement", "scene", "state.json", "phase:deposition", "contacts.csv", "phase:compression")
+    for point in points:
+        killed_at(out, point)
+        if point == "contacts.csv":  # killed inside the deposited export: not complete, so not there
+            assert os.path.exists(os.path.join(out, "deposited", "particles.csv"))
+            assert not os.path.exists(os.path.join(out, "deposited", "summary.json"))
+        if point == "phase:compression":  # the deposited state was exported whole before compression
+            assert runs.summary(os.path.join(out, "deposited"))["state"] == "deposited"
+            assert checkpointed(out)["phase"] == "compression"
+    r = runs.run(out)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
-    assert "resumed from checkpoint" in r.stdout
-    assert kills == 6
+    assert "resumed from checkpoint" in r.stdout and "phase compression" in r.stdout
     s = runs.summary(out)
     assert s["finished"] and s["converged"]
     assert not glob.glob(os.path.join(out, "**", "*.tmp*"), recursive=True)
@@ -151,10 +245,12 @@ def test_killed_runs_resume_to_a_complete_converged_result(tmp_path, packed):
         assert os.path.exists(os.path.join(out, f))
     h = pd.read_csv(os.path.join(out, "history.csv"))
     assert h["step"].is_monotonic_increasing  # resumed history continues, nothing replayed twice
+    assert list(dict.fromkeys(h["phase"])) == ["deposition", "deposition_equilibrium", "compression",
+                                               "compression_equilibrium"]
     # killed while the disks were still moving, the resumed run is the same packing
-    # process but not the same packing: YADE's save/load reorders the force sums,
-    # and the difference at roundoff grows in a dynamic phase as a new seed would
-    # (README: over 5 seeds at 150 disks nu spreads from 0.730 to 0.781, std 0.021)
+    # process, not necessarily the same packing: a reload may change the order of the
+    # force sums, and a difference at roundoff grows in a dynamic phase as a new seed
+    # would (README: over 5 seeds at 150 disks nu spreads from 0.730 to 0.781, std 0.021)
     base = runs.summary(packed["base"])
     assert abs(s["volume_fraction"] - base["volume_fraction"]) < 0.03
     assert s["sigma_v"] == pytest.approx(1e5, rel=0.01)
@@ -167,9 +263,9 @@ def test_a_run_killed_in_a_static_phase_resumes_to_the_same_result(tmp_path, pac
     """Killed once the packing is at rest (compression_equilibrium), the resumed
     run ends where the uninterrupted one did, to roundoff."""
     out = str(tmp_path / "run")
-    p = runs.start(out, checkpoint_interval=2)
-    kill_when(p, lambda: checkpointed(out)["phase"] == "compression_equilibrium")
-    r = runs.run(out, checkpoint_interval=2)
+    killed_at(out, "phase:compression_equilibrium")
+    assert checkpointed(out)["phase"] == "compression_equilibrium"
+    r = runs.run(out)
     assert r.returncode == 0 and "resumed from checkpoint" in r.stdout
     a, b = runs.summary(out), runs.summary(packed["base"])
     assert a["volume_fraction"] == pytest.approx(b["volume_fraction"], rel=1e-9)
@@ -179,17 +275,19 @@ def test_a_run_killed_in_a_static_phase_resumes_to_the_same_result(tmp_path, pac
 
 def test_a_second_run_on_the_same_folder_refuses_and_a_crash_leaves_no_stuck_lock(tmp_path):
     out = str(tmp_path / "run")
-    first = runs.start(out, checkpoint_interval=2)
-    assert runs.wait_for(lambda: os.path.exists(os.path.join(out, "checkpoint", "state.json")), 300)
-    second = runs.run(out)
-    assert second.returncode == 2
-    assert "is in use by pid" in second.stderr
-    first.send_signal(signal.SIGKILL)
-    first.wait()
-    third = runs.start(out, checkpoint_interval=2)
-    assert runs.wait_for(lambda: "resumed from checkpoint" in open(out + ".log").read(), 120)
-    third.send_signal(signal.SIGKILL)
-    third.wait()
+    first = stopped_at(out, "phase:deposition")  # alive, mid-deposition, holding the folder's lock
+    try:
+        second = runs.run(out)
+        assert second.returncode == 2
+        assert "is in use by pid" in second.stderr and str(first.pid) in second.stderr
+    finally:
+        first.kill()
+        first.wait(timeout=60)
+    # the kernel dropped the killed run's lock: the next run takes the folder and resumes
+    third = runs.run(out)
+    assert third.returncode == 0, third.stdout[-2000:] + third.stderr[-2000:]
+    assert "resumed from checkpoint" in third.stdout
+    assert runs.summary(out)["finished"]
 
 
 # ------------------------------------------------------------------ a sweep with a failing row
@@ -230,7 +328,8 @@ def test_every_finished_folder_records_its_provenance(packed):
         s = runs.summary(folder)
         for k, v in runs.SMALL.items():
             assert s[k] == v, k
-        assert s["yade_version"] == "2023.02a"
+        assert s["engine"] == "native" and s["engine_version"]  # the default engine, and which build of it
+        assert s["yade_version"] is None  # recorded for engine=yade only
         assert len(s["rollpack_revision"].split("+")[0]) in (40, 7) or s["rollpack_revision"] == "unknown"
         assert "scripts/pack.py" in s["command"] and "seed=3" in s["command"]
 

@@ -1,18 +1,25 @@
 """Exported files of a run (the contract that post-processing reads).
 
-Every file is written to a temporary name in the same folder and renamed into
-place, so a reader never sees a truncated CSV or JSON. SI units throughout.
+Every file is written by the one atomic writer (rollpack_io, at the repository
+root): a temporary name in the same folder, renamed into place, so a reader never
+sees a truncated CSV or JSON; JSON has one rule (NaN written as null). SI units
+throughout.
 """
 from __future__ import annotations
 
-import json
-import math
 import os
+import sys
 
 import numpy as np
 import pandas as pd
 
 from .faults import maybe_die
+
+try:
+    import rollpack_io
+except ModuleNotFoundError:  # a script that put only scripts/ on sys.path (bench/bench.py): the repository root
+    sys.path.append(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+    import rollpack_io
 
 PARTICLE_COLUMNS = ["id", "x", "y", "radius", "mass", "angle", "vx", "vy", "omega"]
 CONTACT_COLUMNS = ["id1", "id2", "kind", "wall", "cx", "cy", "nx", "ny", "angle_deg", "overlap",
@@ -22,35 +29,21 @@ HISTORY_COLUMNS = ["step", "time", "phase", "volume_fraction", "coordination_num
                    "kinetic_energy", "unbalanced_force", "top_y"]
 
 
-def atomic_write_bytes(path: str, data: bytes, fault_point: str | None = None) -> None:
-    """Write `data` to a temporary file beside `path`, flush it to disk, then rename it into
-    place: a reader sees the old file or the new one, never a part. `fault_point` names the
-    moment for fault injection (default: the file's name)."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    maybe_die(fault_point or os.path.basename(path))
-    os.replace(tmp, path)
+def atomic_write_bytes(path: str, data: bytes | str, fault_point: str | None = None) -> None:
+    """rollpack_io.atomic_write with the run's fault injection: with ROLLPACK_KILL_AT set to
+    `fault_point` (default: the file's name) the run dies once the temporary file is complete
+    and before it is renamed into place (rollpack.faults)."""
+    point = fault_point or os.path.basename(path)
+    rollpack_io.atomic_write(path, data, before_rename=lambda: maybe_die(point))
 
 
-def atomic_write_text(path: str, text: str) -> None:
-    atomic_write_bytes(path, text.encode())
+def atomic_write_text(path: str, text: str, fault_point: str | None = None) -> None:
+    atomic_write_bytes(path, text, fault_point)
 
 
-def write_json(path: str, data: dict) -> None:
-    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, default=_jsonable) + "\n")
-
-
-def _jsonable(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"cannot write {type(o).__name__} to JSON")
+def write_json(path: str, data: dict, fault_point: str | None = None) -> None:
+    """rollpack_io's JSON (strict, sorted keys, NaN and inf written as null), with the fault point."""
+    atomic_write_bytes(path, rollpack_io.json_text(data), fault_point)
 
 
 def write_csv(path: str, frame: pd.DataFrame) -> None:

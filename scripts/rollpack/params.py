@@ -1,16 +1,20 @@
 """The run's parameters: defaults (the study's values), parsing and validation.
 
-Every parameter is SI. A run reads them from a yade-batch table row (through
-YADE's readParamsFromTable, when YADE_BATCH is set) or from ``name=value``
-words on the command line; either way they pass through :func:`validate`
-before anything is simulated, and a bad value stops the run with a message
-that names it.
+Every parameter is SI. A run reads them from the yade-batch table row that
+YADE_BATCH names (``TABLE:LINE``, read by rollpack.table: no YADE needed) or from
+``name=value`` words on the command line; either way they pass through
+:func:`validate` before anything is simulated, and a bad value stops the run with
+a message that names it. A table row without an ``out`` column runs in
+``runs/<table name>/<row name>`` (:func:`row_name`: the name ``make sweep`` gives
+the row), so every row of any table gets its own folder.
 """
 from __future__ import annotations
 
 import ast
 import math
 import os
+
+from . import table as tables
 
 #: study size: 19,186 disks in a 200 mm x 160 mm box
 STUDY_N = 19186
@@ -96,6 +100,39 @@ def parse_words(words: list[str]) -> dict:
 _NUMERIC = [k for k, v in DEFAULTS.items() if isinstance(v, (int, float)) and not isinstance(v, bool)]
 
 
+#: the rule each checked parameter must meet: (name, test of the merged parameters, what it must be);
+#: validate() also checks that numbers are finite, integers whole, the engine known, dt below the
+#: stability limit, out a folder name and the box big enough
+RULES = [
+    ("b", lambda p: 0 <= p["b"] <= 1, "must lie in [0, 1]"),
+    ("mu", lambda p: p["mu"] >= 0, "must be >= 0"),
+    ("n", lambda p: p["n"] > 0, "must be a positive integer (number of disks)"),
+    ("seed", lambda p: p["seed"] >= 0, "must be >= 0"),
+    ("dt", lambda p: p["dt"] > 0, "must be > 0"),
+    ("sigma_v", lambda p: p["sigma_v"] > 0, "must be > 0"),
+    ("damping", lambda p: 0 <= p["damping"] < 1, "must lie in [0, 1)"),
+    ("gravity", lambda p: p["gravity"] >= 0, "must be >= 0"),
+    ("kn", lambda p: p["kn"] > 0, "must be > 0"),
+    ("ks", lambda p: p["ks"] > 0, "must be > 0"),
+    ("areal_density", lambda p: p["areal_density"] > 0, "must be > 0"),
+    ("d_min", lambda p: p["d_min"] > 0, "must be > 0"),
+    ("d_max", lambda p: p["d_max"] >= p["d_min"], "must be >= d_min"),
+    ("checkpoint_interval", lambda p: p["checkpoint_interval"] > 0, "must be > 0"),
+    ("progress_interval", lambda p: p["progress_interval"] > 0, "must be > 0"),
+    ("sample_interval", lambda p: p["sample_interval"] > 0, "must be > 0"),
+    ("steady_window", lambda p: p["steady_window"] >= 2 * p["sample_interval"], "must span at least two samples"),
+    ("nu_tol", lambda p: p["nu_tol"] > 0, "must be > 0"),
+    ("z_tol", lambda p: p["z_tol"] > 0, "must be > 0"),
+    ("ke_tol", lambda p: p["ke_tol"] > 0, "must be > 0"),
+    ("sigma_tol", lambda p: p["sigma_tol"] > 0, "must be > 0"),
+    ("max_phase_time", lambda p: p["max_phase_time"] > p["steady_window"], "must exceed steady_window"),
+    ("servo_speed", lambda p: p["servo_speed"] > 0, "must be > 0"),
+    ("threads", lambda p: p["threads"] >= 1, "must be >= 1"),
+    ("neighbour_skin", lambda p: p["neighbour_skin"] != 0, "must be nonzero"),
+    ("verlet_dist", lambda p: p["verlet_dist"] != 0, "must be nonzero"),
+]
+
+
 def validate(given: dict) -> dict:
     """Merge `given` over the defaults and check every value; raises
     ParameterError naming the first problem found."""
@@ -116,33 +153,8 @@ def validate(given: dict) -> dict:
         if isinstance(v, float) and not v.is_integer():
             raise ParameterError(f"parameter {k} must be an integer, got {v!r}")
         p[k] = int(v)
-    checks = [
-        ("b", 0 <= p["b"] <= 1, "must lie in [0, 1]"),
-        ("mu", p["mu"] >= 0, "must be >= 0"),
-        ("n", p["n"] > 0, "must be a positive integer (number of disks)"),
-        ("seed", p["seed"] >= 0, "must be >= 0"),
-        ("dt", p["dt"] > 0, "must be > 0"),
-        ("sigma_v", p["sigma_v"] > 0, "must be > 0"),
-        ("damping", 0 <= p["damping"] < 1, "must lie in [0, 1)"),
-        ("gravity", p["gravity"] >= 0, "must be >= 0"),
-        ("kn", p["kn"] > 0, "must be > 0"), ("ks", p["ks"] > 0, "must be > 0"),
-        ("areal_density", p["areal_density"] > 0, "must be > 0"),
-        ("d_min", p["d_min"] > 0, "must be > 0"),
-        ("d_max", p["d_max"] >= p["d_min"], "must be >= d_min"),
-        ("checkpoint_interval", p["checkpoint_interval"] > 0, "must be > 0"),
-        ("progress_interval", p["progress_interval"] > 0, "must be > 0"),
-        ("sample_interval", p["sample_interval"] > 0, "must be > 0"),
-        ("steady_window", p["steady_window"] >= 2 * p["sample_interval"], "must span at least two samples"),
-        ("nu_tol", p["nu_tol"] > 0, "must be > 0"), ("z_tol", p["z_tol"] > 0, "must be > 0"),
-        ("ke_tol", p["ke_tol"] > 0, "must be > 0"), ("sigma_tol", p["sigma_tol"] > 0, "must be > 0"),
-        ("max_phase_time", p["max_phase_time"] > p["steady_window"], "must exceed steady_window"),
-        ("servo_speed", p["servo_speed"] > 0, "must be > 0"),
-        ("threads", p["threads"] >= 1, "must be >= 1"),
-        ("neighbour_skin", p["neighbour_skin"] != 0, "must be nonzero"),
-        ("verlet_dist", p["verlet_dist"] != 0, "must be nonzero"),
-    ]
-    for name, ok, why in checks:
-        if not ok:
+    for name, ok, why in RULES:
+        if not ok(p):
             raise ParameterError(f"parameter {name}={p[name]!r} {why}")
     limit = stability_limit(p)
     if p["dt"] > limit:
@@ -174,23 +186,50 @@ def check_output_folder(out: str) -> str:
     return path
 
 
+#: parameters that name a row's folder, in this order; the others are appended when not default
+NAME_KEYS = ("b", "mu", "n", "seed")
+
+
+def row_name(values: dict) -> str:
+    """The folder name of a table row from the parameter values it sets (a missing one is its
+    default): ``b=0.05_mu=0.36_n=150_seed=1``, then every other non-default parameter in name
+    order (``_dt=1e-06``). The one naming rule of ``make sweep`` and of a table row run by
+    yade-batch without an ``out`` column."""
+    vals = {k: v for k, v in values.items() if k in DEFAULTS and k != "out"}
+    parts = [f"{k}={vals.get(k, DEFAULTS[k])}" for k in NAME_KEYS]
+    parts += [f"{k}={vals[k]}" for k in sorted(vals) if k not in NAME_KEYS and vals[k] != DEFAULTS[k]]
+    return "_".join(parts).replace("/", "-")
+
+
 def read(argv: list[str]) -> tuple[dict, str]:
-    """The run's parameters from the yade-batch table row named by YADE_BATCH, or
-    else from name=value words; returns (validated params, where they came from)."""
-    batch = os.environ.get("YADE_BATCH", "")
-    if batch:
-        from rollpack_law import import_yade
-        yade = import_yade()
-        from yade import utils
-        import yade.params
-        try:
-            utils.readParamsFromTable(noTableOk=False, unknownOk=False, **DEFAULTS)
-        except NameError as e:
-            raise ParameterError(f"table {batch}: {e}") from None
-        except Exception as e:  # YADE's reader raises bare errors on malformed rows
-            raise ParameterError(f"table {batch} could not be read: {e}") from None
-        table = yade.params.table
-        given = {k: getattr(table, k) for k in DEFAULTS if hasattr(table, k)}
-        given.update(parse_words(argv))
-        return validate(given), f"table {batch}"
-    return validate(parse_words(argv)), "command line"
+    """The run's parameters from the yade-batch table row named by YADE_BATCH (then
+    name=value words on top), or else from name=value words; returns (validated params,
+    where they came from). A row without ``out`` runs in runs/<table name>/<row_name>."""
+    try:
+        found = tables.batch_row()
+    except tables.TableError as e:
+        raise ParameterError(str(e)) from None
+    if found is None:
+        return validate(parse_words(argv)), "command line"
+    t, row = found
+    try:
+        t.check_columns(DEFAULTS)
+        given = row.values()
+    except tables.TableError as e:
+        raise ParameterError(str(e)) from None
+    given.update(parse_words(argv))
+    if "out" not in given:
+        name = row_name(given)
+        for other in t.rows:
+            if other is row or "out" in other.texts:
+                continue
+            try:
+                same = row_name(other.values()) == name
+            except tables.TableError:
+                continue  # that row's own run will say what is wrong with it
+            if same:
+                raise ParameterError(f"{t.path}:{row.line} and line {other.line} set the same parameters "
+                                     f"({name}) and would share one run folder: give them different seeds "
+                                     f"or an out column")
+        given["out"] = os.path.join("runs", tables.table_name(t.path), name)
+    return validate(given), f"table {t.path}:{row.line} ({row.description})"
