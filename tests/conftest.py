@@ -14,17 +14,38 @@ for sub in ("yade-law", "scripts", ""):
         sys.path.insert(0, path)
 
 
-@pytest.fixture(scope="session")
-def packed(tmp_path_factory):
-    """Three small runs, two at a time: the base run, the same seed again, and
-    the base run with its steady-state window doubled."""
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # YADE in-process: one thread (see rollpack.engines)
+
+_PACKED = {}
+
+
+def _packed(tmp_path_factory, engine):
+    """Three small runs on `engine`, two at a time: the base run, the same seed again,
+    and the base run with its steady-state window doubled."""
+    if engine in _PACKED:
+        return _PACKED[engine]
     import runs
-    root = tmp_path_factory.mktemp("packs")
+    root = tmp_path_factory.mktemp(f"packs-{engine}")
     out = {k: str(root / k) for k in ("base", "again", "window2")}
-    first = runs.wait_all({"base": runs.start(out["base"]), "again": runs.start(out["again"])})
+    out["engine"] = engine
+    first = runs.wait_all({"base": runs.start(out["base"], engine=engine),
+                           "again": runs.start(out["again"], engine=engine)})
     window = runs.SMALL.get("steady_window", 0.04)
-    second = runs.wait_all({"window2": runs.start(out["window2"], steady_window=2 * window)})
+    second = runs.wait_all({"window2": runs.start(out["window2"], engine=engine, steady_window=2 * window)})
     codes = {**first, **second}
     for k, c in codes.items():
         assert c == 0, open(out[k] + ".log").read()[-3000:]
+    _PACKED[engine] = out
     return out
+
+
+@pytest.fixture(scope="session")
+def packed(tmp_path_factory):
+    """The small runs on the default (native) engine."""
+    return _packed(tmp_path_factory, "native")
+
+
+@pytest.fixture(scope="session", params=["native", "yade"])
+def packed_any(request, tmp_path_factory):
+    """The same small runs on each engine in turn: the scenario tests hold for both."""
+    return _packed(tmp_path_factory, request.param)

@@ -66,12 +66,14 @@ def load_state(folder):
 
 
 @pytest.fixture(scope="session", params=["final", "deposited"])
-def state(request, packed):
+def state(request, packed_any):
+    packed = packed_any
     folder = packed["base"] if request.param == "final" else os.path.join(packed["base"], "deposited")
     return (request.param, *load_state(folder))
 
 
-def test_export_files_and_columns(packed):
+def test_export_files_and_columns(packed_any):
+    packed = packed_any
     base = packed["base"]
     for sub in ("", "deposited"):
         for f in ("particles.csv", "contacts.csv", "walls.csv", "history.csv", "summary.json"):
@@ -87,10 +89,14 @@ def test_export_files_and_columns(packed):
     assert set(h["phase"]) == {"deposition", "deposition_equilibrium", "compression", "compression_equilibrium"}
     for key in ("b", "mu", "n", "seed", "n_particles", "width", "height", "volume_fraction",
                 "coordination_number", "sigma_v", "sigma_h", "K", "phases", "converged", "wall_clock_seconds",
-                "yade_version", "rollpack_revision", "command"):
+                "engine", "engine_version", "rollpack_revision", "command"):
         assert key in s, key
     assert s["converged"] is True and s["finished"] is True
-    assert s["yade_version"] == "2023.02a"
+    assert s["engine"] == packed["engine"]
+    if s["engine"] == "yade":
+        assert s["yade_version"] == s["engine_version"] == "2023.02a"
+    else:
+        assert s["engine_version"].startswith("1.")
     assert len(p) == runs.SMALL["n"] == s["n_particles"]
     assert np.all(c["fn"] > 0)
     assert np.all((c["angle_deg"] >= 0) & (c["angle_deg"] < 180))
@@ -174,19 +180,20 @@ def test_the_export_carries_the_law(state):
     np.testing.assert_allclose(c["fn"], KN * c["overlap"], rtol=1e-6)
 
 
-def test_same_seed_on_one_thread_gives_identical_exports(packed):
+def test_same_seed_on_one_thread_gives_identical_exports(packed_any):
+    packed = packed_any
     for f in ("particles.csv", "contacts.csv", "walls.csv", "history.csv", "deposited/contacts.csv"):
         a = open(os.path.join(packed["base"], f)).read()
         b = open(os.path.join(packed["again"], f)).read()
         assert a == b, f
 
 
-def test_steady_state_is_not_an_artefact_of_the_window(packed):
+def test_steady_state_is_not_an_artefact_of_the_window(packed_any):
     """The deposition's steady state: doubling the window changes the deposited nu
     by < 1e-3 and Z by < 0.02. (After compression the two runs differ by more than
     the window: a slightly different deposited state is compressed along a
     different path, as a different seed would be; see the README.)"""
-    dep = lambda k: runs.summary(os.path.join(packed[k], "deposited"))  # noqa: E731
+    dep = lambda k: runs.summary(os.path.join(packed_any[k], "deposited"))  # noqa: E731
     a, b = dep("base"), dep("window2")
     assert b["steady_window"] == 2 * a["steady_window"]
     assert b["phases"]["deposition"]["time"] > a["phases"]["deposition"]["time"]  # it did run longer
