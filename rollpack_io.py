@@ -4,7 +4,7 @@ Everything rollpack writes goes through :func:`atomic_write`: the run's exports
 and checkpoints (``scripts/rollpack/export.py``), the sweeps' tables and job
 scripts (``scripts/sweep.py``, ``scripts/slurm_sweep.py``), the analysis
 (``postproc/io.py``) and the benchmark report (through rollpack.export). It
-writes a temporary file beside the target (``<name>.tmp<random>``, which a run
+writes a temporary file beside the target (``<name>.<random>.tmp``, which a run
 folder's next start deletes), flushes it to disk, and renames it into place: a
 reader sees the old file or the new one, never a part.
 
@@ -43,7 +43,7 @@ def atomic_write(path, data: Data, *, binary: bool = False, mode: int = 0o644,
     path = os.fspath(path)
     folder = os.path.dirname(path) or "."
     os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=os.path.basename(path) + ".tmp")
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=os.path.basename(path) + ".", suffix=".tmp")
     try:
         if isinstance(data, str):
             data = data.encode("utf-8")

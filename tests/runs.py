@@ -8,7 +8,6 @@ folder and started two at a time (the machine has two cores).
 import json
 import os
 import subprocess
-import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PY = "/usr/bin/python3"
@@ -46,12 +45,3 @@ def wait_all(procs: dict) -> dict:
 def summary(folder: str) -> dict:
     with open(os.path.join(folder, "summary.json")) as f:
         return json.load(f)
-
-
-def wait_for(predicate, timeout: float, poll: float = 0.2) -> bool:
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        if predicate():
-            return True
-        time.sleep(poll)
-    return False

@@ -247,6 +247,9 @@ def test_every_contact_of_a_dense_run_has_exact_kr():
     del builtins._rollpack_probe
     assert probe.bad == []
     assert probe.checked > 10000
-    assert {1.0, 2.0, 2.8} & probe.ratios  # pairs across the size range were seen
+    # the exact kr was checked on pairs across the whole size range (radius ratios 1 to 3):
+    # some in every half-unit band of ratio, not only near-equal pairs
+    bands = {min(int((r - 1.0) / 0.5), 3) for r in probe.ratios}
+    assert bands == {0, 1, 2, 3}, sorted(probe.ratios)
     assert max(probe.ratios) >= 2.5
     assert dl.n_assigned > 150
