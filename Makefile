@@ -1,4 +1,5 @@
-# rollpack: the 2-D DEM study of rolling friction in granular packing, on Debian's YADE.
+# rollpack: the 2-D DEM study of rolling friction in granular packing, on rollpack's native
+# engine (the default) or Debian's YADE (ENGINE=yade).
 # Every target that runs YADE or the analysis depends on `setup`, so any of them works as
 # the very first command on a fresh Debian 12 machine.
 
@@ -12,6 +13,7 @@ N       ?= 1000
 SEED    ?= 1
 OUT     ?= runs/small
 DT      ?= 1e-6
+ENGINE  ?= native
 TABLE   ?= params/smoke.table
 SWEEP   ?= runs/$(basename $(notdir $(TABLE)))
 JOBS    ?= $(shell nproc)
@@ -56,12 +58,12 @@ test: setup
 	$(PY) -m pytest -q
 
 run: setup
-	$(MAKE) --no-print-directory pack B=$(B) MU=$(MU) N=$(N) SEED=$(SEED) OUT=$(OUT) DT=$(DT)
+	$(MAKE) --no-print-directory pack B=$(B) MU=$(MU) N=$(N) SEED=$(SEED) OUT=$(OUT) DT=$(DT) ENGINE=$(ENGINE)
 	$(PY) -m postproc analyze $(OUT)
 	@echo "rollpack: results in $(OUT)/ (summary.json, analysis.json, figures/)"
 
 pack: setup
-	$(PY) scripts/pack.py b=$(B) mu=$(MU) n=$(N) seed=$(SEED) dt=$(DT) out=$(OUT)
+	$(PY) scripts/pack.py engine=$(ENGINE) b=$(B) mu=$(MU) n=$(N) seed=$(SEED) dt=$(DT) out=$(OUT)
 
 analyze: setup
 	$(PY) -m postproc analyze $(OUT)
