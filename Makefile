@@ -43,12 +43,12 @@ setup:
 NATIVE_SRC := native/engine.cpp native/bindings.cpp native/engine.hpp native/kernels.hpp
 NATIVE_SO  := native/build/rollpack_native$(shell $(PY)-config --extension-suffix 2>/dev/null || echo .so)
 NATIVE_VERSION = 1.0+$(shell cat $(NATIVE_SRC) | sha1sum | cut -c1-12)
-CXXFLAGS_NATIVE := -O2 -std=c++17 -fPIC -shared -fopenmp -ffp-contract=off -fno-fast-math -Wall
+CXXFLAGS_NATIVE := -O3 -fno-math-errno -std=c++17 -fPIC -shared -fopenmp -ffp-contract=off -fno-fast-math -Wall
 
 .PHONY: native
 native: $(NATIVE_SO)
 
-$(NATIVE_SO): $(NATIVE_SRC)
+$(NATIVE_SO): $(NATIVE_SRC) Makefile
 	@mkdir -p native/build
 	@echo "rollpack: building the native engine ($@)"
 	g++ $(CXXFLAGS_NATIVE) -DROLLPACK_NATIVE_VERSION='"$(NATIVE_VERSION)"' $$($(PY)-config --includes) \
@@ -68,19 +68,20 @@ pack: setup
 analyze: setup
 	$(PY) -m postproc analyze $(OUT)
 
-# a yade-batch table as a sweep: finished rows are skipped, interrupted ones resume
+# a yade-batch table as a sweep (JOBS rows at a time, each a scripts/pack.py; rows of a table
+# without an engine column run on ENGINE): finished rows are skipped, interrupted ones resume
 sweep: setup
-	$(PY) scripts/sweep.py $(TABLE) $(SWEEP) --jobs $(JOBS)
+	$(PY) scripts/sweep.py $(TABLE) $(SWEEP) --jobs $(JOBS) --engine $(ENGINE)
 
 # the same table on SLURM: one array task per row, then an aggregation job after the array
 PARTITION ?=
 TIME      ?= 24:00:00
 MEM       ?= 2G
 sweep-slurm: setup
-	$(PY) scripts/slurm_sweep.py $(TABLE) $(SWEEP) $(if $(PARTITION),--partition $(PARTITION)) --time $(TIME) --mem $(MEM)
+	$(PY) scripts/slurm_sweep.py $(TABLE) $(SWEEP) --engine $(ENGINE) $(if $(PARTITION),--partition $(PARTITION)) --time $(TIME) --mem $(MEM)
 
 paper: setup
-	$(PY) scripts/sweep.py params/paper.table runs/paper --jobs $(JOBS)
+	$(PY) scripts/sweep.py params/paper.table runs/paper --jobs $(JOBS) --engine $(ENGINE)
 
 # benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv).
 # From a clean checkout about 2.5 h on 2 cores: real runs of 500, 1,000 and 5,000 disks

@@ -26,10 +26,18 @@ py::array_t<T> arr(const std::vector<T>& v) {
 }
 
 template <class T, class F>
-py::array_t<T> column(const std::vector<Contact>& cs, const std::vector<std::size_t>& idx, F get) {
+py::array_t<T> column(const std::vector<std::size_t>& idx, F get) {
     py::array_t<T> a(idx.size());
     T* p = a.mutable_data();
-    for (std::size_t k = 0; k < idx.size(); ++k) p[k] = get(cs[idx[k]]);
+    for (std::size_t k = 0; k < idx.size(); ++k) p[k] = get(idx[k]);
+    return a;
+}
+
+template <class T, class F>
+py::array_t<T> per_body(const Engine& e, F get) {
+    py::array_t<T> a(e.body_.size());
+    T* p = a.mutable_data();
+    for (std::size_t k = 0; k < e.body_.size(); ++k) p[k] = get(e.body_[k]);
     return a;
 }
 
@@ -44,55 +52,63 @@ std::vector<double> vecd(py::dict d, const char* k) { return vec<double>(d[k]); 
 
 py::dict contacts_of(const Engine& e, bool all_state) {
     std::vector<std::size_t> idx;
-    for (std::size_t k = 0; k < e.contacts_.size(); ++k)
-        if (e.contacts_[k].real) idx.push_back(k);
-    const auto& cs = e.contacts_;
+    for (std::size_t k = 0; k < e.hist_.size(); ++k)
+        if (e.hist_[k].real) idx.push_back(k);
+    const auto& H = e.hist_;
+    const auto& F = e.force_;
+    const auto& G = e.geom_;
     const int n = e.n_disks();
     py::dict d;
     // YADE's orientation: body 1 is the lower disk, or the wall of a wall contact
-    d["id1"] = column<int64_t>(cs, idx, [n](const Contact& c) { return int64_t(c.j >= n ? c.j : c.i); });
-    d["id2"] = column<int64_t>(cs, idx, [n](const Contact& c) { return int64_t(c.j >= n ? c.i : c.j); });
-    d["is_wall"] = column<bool>(cs, idx, [n](const Contact& c) { return c.j >= n; });
-    d["cx"] = column<double>(cs, idx, [](const Contact& c) { return c.cx; });
-    d["cy"] = column<double>(cs, idx, [](const Contact& c) { return c.cy; });
-    d["nx"] = column<double>(cs, idx, [](const Contact& c) { return c.nx; });
-    d["ny"] = column<double>(cs, idx, [](const Contact& c) { return c.ny; });
-    d["overlap"] = column<double>(cs, idx, [](const Contact& c) { return c.pen; });
-    d["normal_force_x"] = column<double>(cs, idx, [](const Contact& c) { return c.fn * c.nx; });
-    d["normal_force_y"] = column<double>(cs, idx, [](const Contact& c) { return c.fn * c.ny; });
-    d["shear_force_x"] = column<double>(cs, idx, [](const Contact& c) { return c.fsx; });
-    d["shear_force_y"] = column<double>(cs, idx, [](const Contact& c) { return c.fsy; });
-    d["theta_r"] = column<double>(cs, idx, [](const Contact& c) { return c.bending; });
-    d["moment"] = column<double>(cs, idx, [](const Contact& c) { return c.mz; });
-    d["kr"] = column<double>(cs, idx, [](const Contact& c) { return c.kr; });
-    d["kn"] = column<double>(cs, idx, [](const Contact& c) { return c.kn; });
-    d["ks"] = column<double>(cs, idx, [](const Contact& c) { return c.ks; });
-    d["active"] = column<bool>(cs, idx, [](const Contact& c) { return c.active; });
+    d["id1"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(H[k].j >= n ? H[k].j : H[k].i); });
+    d["id2"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(H[k].j >= n ? H[k].i : H[k].j); });
+    d["is_wall"] = column<bool>(idx, [&](std::size_t k) { return H[k].j >= n; });
+    d["cx"] = column<double>(idx, [&](std::size_t k) { return G[k].cx; });
+    d["cy"] = column<double>(idx, [&](std::size_t k) { return G[k].cy; });
+    d["nx"] = column<double>(idx, [&](std::size_t k) { return G[k].nx; });
+    d["ny"] = column<double>(idx, [&](std::size_t k) { return G[k].ny; });
+    d["overlap"] = column<double>(idx, [&](std::size_t k) { return G[k].pen; });
+    d["normal_force_x"] = column<double>(idx, [&](std::size_t k) { return G[k].fn * G[k].nx; });
+    d["normal_force_y"] = column<double>(idx, [&](std::size_t k) { return G[k].fn * G[k].ny; });
+    d["shear_force_x"] = column<double>(idx, [&](std::size_t k) { return H[k].fsx; });
+    d["shear_force_y"] = column<double>(idx, [&](std::size_t k) { return H[k].fsy; });
+    d["theta_r"] = column<double>(idx, [&](std::size_t k) { return G[k].bending; });
+    d["moment"] = column<double>(idx, [&](std::size_t k) { return F[k].mz; });
+    d["kr"] = column<double>(idx, [&](std::size_t k) { return H[k].kr; });
+    d["kn"] = column<double>(idx, [&](std::size_t k) { return H[k].kn; });
+    d["ks"] = column<double>(idx, [&](std::size_t k) { return H[k].ks; });
+    d["active"] = column<bool>(idx, [&](std::size_t k) { return F[k].active; });
     if (all_state) {
-        d["i"] = column<int64_t>(cs, idx, [](const Contact& c) { return int64_t(c.i); });
-        d["j"] = column<int64_t>(cs, idx, [](const Contact& c) { return int64_t(c.j); });
-        d["iter_made_real"] = column<int64_t>(cs, idx, [](const Contact& c) { return c.iter_made_real; });
-        d["tan_phi"] = column<double>(cs, idx, [](const Contact& c) { return c.tan_phi; });
-        d["nox"] = column<double>(cs, idx, [](const Contact& c) { return c.nox; });
-        d["noy"] = column<double>(cs, idx, [](const Contact& c) { return c.noy; });
-        d["q10w"] = column<double>(cs, idx, [](const Contact& c) { return c.q10w; });
-        d["q10z"] = column<double>(cs, idx, [](const Contact& c) { return c.q10z; });
-        d["q20w"] = column<double>(cs, idx, [](const Contact& c) { return c.q20w; });
-        d["q20z"] = column<double>(cs, idx, [](const Contact& c) { return c.q20z; });
-        d["fn"] = column<double>(cs, idx, [](const Contact& c) { return c.fn; });
-        d["fx"] = column<double>(cs, idx, [](const Contact& c) { return c.fx; });
-        d["fy"] = column<double>(cs, idx, [](const Contact& c) { return c.fy; });
-        d["t1"] = column<double>(cs, idx, [](const Contact& c) { return c.t1; });
-        d["t2"] = column<double>(cs, idx, [](const Contact& c) { return c.t2; });
+        d["i"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(H[k].i); });
+        d["j"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(H[k].j); });
+        d["iter_made_real"] = column<int64_t>(idx, [&](std::size_t k) { return H[k].iter_made_real; });
+        d["tan_phi"] = column<double>(idx, [&](std::size_t k) { return H[k].tan_phi; });
+        d["nox"] = column<double>(idx, [&](std::size_t k) { return H[k].nox; });
+        d["noy"] = column<double>(idx, [&](std::size_t k) { return H[k].noy; });
+        d["q10w"] = column<double>(idx, [&](std::size_t k) { return H[k].q10w; });
+        d["q10z"] = column<double>(idx, [&](std::size_t k) { return H[k].q10z; });
+        d["q20w"] = column<double>(idx, [&](std::size_t k) { return H[k].q20w; });
+        d["q20z"] = column<double>(idx, [&](std::size_t k) { return H[k].q20z; });
+        d["fn"] = column<double>(idx, [&](std::size_t k) { return G[k].fn; });
+        d["fx"] = column<double>(idx, [&](std::size_t k) { return F[k].fx; });
+        d["fy"] = column<double>(idx, [&](std::size_t k) { return F[k].fy; });
+        d["t1"] = column<double>(idx, [&](std::size_t k) { return F[k].t1; });
+        d["t2"] = column<double>(idx, [&](std::size_t k) { return F[k].t2; });
     }
     return d;
 }
 
 py::dict bodies_of(const Engine& e) {
     py::dict d;
-    d["x"] = arr(e.x_); d["y"] = arr(e.y_); d["vx"] = arr(e.vx_); d["vy"] = arr(e.vy_);
-    d["qw"] = arr(e.qw_); d["qz"] = arr(e.qz_); d["omega"] = arr(e.w_);
-    d["radius"] = arr(e.r_); d["mass"] = arr(e.m_); d["inertia"] = arr(e.inertia_);
+    d["x"] = per_body<double>(e, [](const Body& b) { return b.x; });
+    d["y"] = per_body<double>(e, [](const Body& b) { return b.y; });
+    d["vx"] = per_body<double>(e, [](const Body& b) { return b.vx; });
+    d["vy"] = per_body<double>(e, [](const Body& b) { return b.vy; });
+    d["qw"] = per_body<double>(e, [](const Body& b) { return b.qw; });
+    d["qz"] = per_body<double>(e, [](const Body& b) { return b.qz; });
+    d["omega"] = per_body<double>(e, [](const Body& b) { return b.w; });
+    d["radius"] = per_body<double>(e, [](const Body& b) { return b.r; });
+    d["mass"] = arr(e.m_); d["inertia"] = arr(e.inertia_);
     d["fx"] = arr(e.fx_); d["fy"] = arr(e.fy_); d["torque"] = arr(e.t_);
     d["blocked"] = arr(e.blocked_);
     return d;
@@ -127,23 +143,25 @@ py::dict state_of(const Engine& e) {
 
 void set_state(Engine& e, py::dict d) {
     py::dict b = d["bodies"];
-    e.x_ = vecd(b, "x"); e.y_ = vecd(b, "y"); e.vx_ = vecd(b, "vx"); e.vy_ = vecd(b, "vy");
-    e.qw_ = vecd(b, "qw"); e.qz_ = vecd(b, "qz"); e.w_ = vecd(b, "omega");
-    e.r_ = vecd(b, "radius"); e.m_ = vecd(b, "mass"); e.inertia_ = vecd(b, "inertia");
+    auto x = vecd(b, "x"), y = vecd(b, "y"), vx = vecd(b, "vx"), vy = vecd(b, "vy"), qw = vecd(b, "qw"),
+         qz = vecd(b, "qz"), w = vecd(b, "omega"), r = vecd(b, "radius");
+    e.m_ = vecd(b, "mass"); e.inertia_ = vecd(b, "inertia");
     e.fx_ = vecd(b, "fx"); e.fy_ = vecd(b, "fy"); e.t_ = vecd(b, "torque");
     e.blocked_ = vec<uint8_t>(b["blocked"]);
-    const std::size_t n = e.x_.size();
-    for (auto* v : {&e.y_, &e.vx_, &e.vy_, &e.qw_, &e.qz_, &e.w_, &e.r_, &e.m_, &e.inertia_, &e.fx_, &e.fy_, &e.t_})
+    const std::size_t n = x.size();
+    for (auto* v : {&y, &vx, &vy, &qw, &qz, &w, &r, &e.m_, &e.inertia_, &e.fx_, &e.fy_, &e.t_})
         if (v->size() != n) throw std::invalid_argument("checkpoint: body arrays differ in length");
     if (e.blocked_.size() != n) throw std::invalid_argument("checkpoint: body arrays differ in length");
-    py::dict w = d["walls"];
-    auto ax = vec<int64_t>(w["axis"]);
-    auto pos = vecd(w, "position"), vx = vecd(w, "vx"), vy = vecd(w, "vy"), fx = vecd(w, "fx"), fy = vecd(w, "fy"),
-         t = vecd(w, "torque");
+    e.body_.assign(n, Body{});
+    for (std::size_t k = 0; k < n; ++k) e.body_[k] = Body{x[k], y[k], vx[k], vy[k], w[k], qw[k], qz[k], r[k]};
+    py::dict wd = d["walls"];
+    auto ax = vec<int64_t>(wd["axis"]);
+    auto pos = vecd(wd, "position"), wvx = vecd(wd, "vx"), wvy = vecd(wd, "vy"), fx = vecd(wd, "fx"),
+         fy = vecd(wd, "fy"), t = vecd(wd, "torque");
     e.walls_.clear();
     for (std::size_t k = 0; k < ax.size(); ++k) {
         Wall W;
-        W.axis = int(ax[k]); W.pos = pos[k]; W.vx = vx[k]; W.vy = vy[k]; W.fx = fx[k]; W.fy = fy[k]; W.t = t[k];
+        W.axis = int(ax[k]); W.pos = pos[k]; W.vx = wvx[k]; W.vy = wvy[k]; W.fx = fx[k]; W.fy = fy[k]; W.t = t[k];
         e.walls_.push_back(W);
     }
     py::dict c = d["contacts"];
@@ -154,16 +172,23 @@ void set_state(Engine& e, py::dict d) {
                           "q20w", "q20z", "overlap", "nx", "ny", "cx", "cy", "fn", "theta_r", "fx", "fy", "t1", "t2",
                           "moment"})
         cols.push_back(vecd(c, k));
-    e.contacts_.clear();
+    e.hist_.clear();
+    e.force_.clear();
+    e.geom_.clear();
     for (std::size_t k = 0; k < ci.size(); ++k) {
-        Contact C;
-        C.i = int32_t(ci[k]); C.j = int32_t(cj[k]); C.real = true; C.active = act[k]; C.iter_made_real = im[k];
+        ContactHistory H;
+        ContactForce F;
+        ContactGeometry G;
+        H.i = int32_t(ci[k]); H.j = int32_t(cj[k]); H.real = true; H.iter_made_real = im[k];
+        F.active = act[k];
         int q = 0;
-        for (double* f : {&C.kn, &C.ks, &C.tan_phi, &C.kr, &C.fsx, &C.fsy, &C.nox, &C.noy, &C.q10w, &C.q10z, &C.q20w,
-                          &C.q20z, &C.pen, &C.nx, &C.ny, &C.cx, &C.cy, &C.fn, &C.bending, &C.fx, &C.fy, &C.t1, &C.t2,
-                          &C.mz})
+        for (double* f : {&H.kn, &H.ks, &H.tan_phi, &H.kr, &H.fsx, &H.fsy, &H.nox, &H.noy, &H.q10w, &H.q10z, &H.q20w,
+                          &H.q20z, &G.pen, &G.nx, &G.ny, &G.cx, &G.cy, &G.fn, &G.bending, &F.fx, &F.fy, &F.t1, &F.t2,
+                          &F.mz})
             *f = cols[q++][k];
-        e.contacts_.push_back(C);
+        e.hist_.push_back(H);
+        e.force_.push_back(F);
+        e.geom_.push_back(G);
     }
     py::dict s = d["scalars"];
     e.iter_ = s["iter"].cast<int64_t>();

@@ -19,16 +19,20 @@ Engine::Engine(ContactModel model, Dynamics dyn, double skin)
 
 void Engine::add_disks(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& r,
                        const std::vector<double>& mass, const std::vector<double>& inertia) {
-    if (!x_.empty() || !walls_.empty()) throw std::logic_error("disks are added once, before the walls");
+    if (!body_.empty() || !walls_.empty()) throw std::logic_error("disks are added once, before the walls");
     const std::size_t n = x.size();
     if (y.size() != n || r.size() != n || mass.size() != n || inertia.size() != n)
         throw std::invalid_argument("x, y, r, mass and inertia must have the same length");
     for (std::size_t k = 0; k < n; ++k)
         if (!(r[k] > 0) || !(mass[k] > 0) || !(inertia[k] > 0))
             throw std::invalid_argument("every disk needs radius, mass and inertia > 0");
-    x_ = x; y_ = y; r_ = r; m_ = mass; inertia_ = inertia;
-    vx_.assign(n, 0.0); vy_.assign(n, 0.0); w_.assign(n, 0.0);
-    qw_.assign(n, 1.0); qz_.assign(n, 0.0);
+    body_.assign(n, Body{});
+    for (std::size_t k = 0; k < n; ++k) {
+        body_[k].x = x[k];
+        body_[k].y = y[k];
+        body_[k].r = r[k];
+    }
+    m_ = mass; inertia_ = inertia;
     fx_.assign(n, 0.0); fy_.assign(n, 0.0); t_.assign(n, 0.0);
     blocked_.assign(n, 0);
     need_rebuild_ = true;
@@ -46,7 +50,8 @@ int Engine::add_wall(int axis, double position) {
 
 void Engine::set_disk(int id, double x, double y, double qw, double qz, double vx, double vy, double w) {
     if (id < 0 || id >= n_disks()) throw std::out_of_range("no disk with that id");
-    x_[id] = x; y_[id] = y; qw_[id] = qw; qz_[id] = qz; vx_[id] = vx; vy_[id] = vy; w_[id] = w;
+    Body& b = body_[id];
+    b.x = x; b.y = y; b.qw = qw; b.qz = qz; b.vx = vx; b.vy = vy; b.w = w;
     need_rebuild_ = true;
 }
 
@@ -89,15 +94,8 @@ void Engine::run(int64_t steps) {
 // ------------------------------------------------------------------ neighbour list
 
 bool Engine::must_rebuild() const {
-    if (need_rebuild_ || xref_.size() != x_.size() || wref_.size() != walls_.size()) return true;
-    double d2 = 0.0;
-    const int n = n_disks();
-#pragma omp parallel for reduction(max : d2) schedule(static)
-    for (int k = 0; k < n; ++k) {
-        const double dx = x_[k] - xref_[k], dy = y_[k] - yref_[k];
-        d2 = std::max(d2, dx * dx + dy * dy);
-    }
-    const double dd = std::sqrt(d2);
+    if (need_rebuild_ || xref_.size() != body_.size() || wref_.size() != walls_.size()) return true;
+    const double dd = std::sqrt(max_disp2_);  // measured by integrate()
     double dw = 0.0;
     for (std::size_t k = 0; k < walls_.size(); ++k) dw = std::max(dw, std::fabs(walls_[k].pos - wref_[k]));
     // a pair's gap shrinks by at most the two displacements since the list was built
@@ -107,13 +105,13 @@ bool Engine::must_rebuild() const {
 void Engine::rebuild() {
     const int n = n_disks();
     const int nb = n + n_walls();
-    std::vector<Contact> fresh;
+    std::vector<ContactHistory> fresh;
     if (n > 0) {
-        double rmax = 0, xmin = x_[0], xmax = x_[0], ymin = y_[0], ymax = y_[0];
-        for (int k = 0; k < n; ++k) {
-            rmax = std::max(rmax, r_[k]);
-            xmin = std::min(xmin, x_[k]); xmax = std::max(xmax, x_[k]);
-            ymin = std::min(ymin, y_[k]); ymax = std::max(ymax, y_[k]);
+        double rmax = 0, xmin = body_[0].x, xmax = body_[0].x, ymin = body_[0].y, ymax = body_[0].y;
+        for (const Body& b : body_) {
+            rmax = std::max(rmax, b.r);
+            xmin = std::min(xmin, b.x); xmax = std::max(xmax, b.x);
+            ymin = std::min(ymin, b.y); ymax = std::max(ymax, b.y);
         }
         const double cell = 2.0 * rmax + skin_;
         const int nx = std::max(1, std::min(4096, int((xmax - xmin) / cell) + 1));
@@ -122,7 +120,7 @@ void Engine::rebuild() {
         auto cy = [&](double v) { return std::min(ny - 1, std::max(0, int((v - ymin) / cell))); };
         std::vector<int32_t> head(std::size_t(nx) * ny, -1), next(n, -1);
         for (int k = n - 1; k >= 0; --k) {  // each cell's chain in ascending id
-            const std::size_t c = std::size_t(cy(y_[k])) * nx + cx(x_[k]);
+            const std::size_t c = std::size_t(cy(body_[k].y)) * nx + cx(body_[k].x);
             next[k] = head[c];
             head[c] = k;
         }
@@ -130,7 +128,7 @@ void Engine::rebuild() {
 #ifdef _OPENMP
         nthreads = threads_;
 #endif
-        std::vector<std::vector<Contact>> parts(nthreads);
+        std::vector<std::vector<ContactHistory>> parts(nthreads);
 #pragma omp parallel num_threads(nthreads)
         {
             int tid = 0;
@@ -138,31 +136,31 @@ void Engine::rebuild() {
             tid = omp_get_thread_num();
 #endif
             const int lo = int(int64_t(n) * tid / nthreads), hi = int(int64_t(n) * (tid + 1) / nthreads);
-            std::vector<Contact>& out = parts[tid];
+            std::vector<ContactHistory>& out = parts[tid];
             std::vector<int32_t> nb_ids;
             for (int i = lo; i < hi; ++i) {
                 nb_ids.clear();
-                const int ci = cx(x_[i]), cj = cy(y_[i]);
+                const Body& bi = body_[i];
+                const int ci = cx(bi.x), cj = cy(bi.y);
                 for (int b = std::max(0, cj - 1); b <= std::min(ny - 1, cj + 1); ++b)
                     for (int a = std::max(0, ci - 1); a <= std::min(nx - 1, ci + 1); ++a)
                         for (int j = head[std::size_t(b) * nx + a]; j >= 0; j = next[j]) {
                             if (j <= i) continue;
-                            const double dx = x_[j] - x_[i], dy = y_[j] - y_[i], s = r_[i] + r_[j] + skin_;
+                            const Body& bj = body_[j];
+                            const double dx = bj.x - bi.x, dy = bj.y - bi.y, s = bi.r + bj.r + skin_;
                             if (dx * dx + dy * dy < s * s) nb_ids.push_back(j);
                         }
                 std::sort(nb_ids.begin(), nb_ids.end());
+                ContactHistory c;
+                c.i = i;
                 for (int j : nb_ids) {
-                    Contact c;
-                    c.i = i;
                     c.j = j;
                     out.push_back(c);
                 }
                 for (int w = 0; w < n_walls(); ++w) {
                     const Wall& W = walls_[w];
-                    const double p = W.axis == 0 ? x_[i] : y_[i];
-                    if (std::fabs(p - W.pos) < r_[i] + skin_) {
-                        Contact c;
-                        c.i = i;
+                    const double p = W.axis == 0 ? bi.x : bi.y;
+                    if (std::fabs(p - W.pos) < bi.r + skin_) {
                         c.j = n + w;
                         out.push_back(c);
                     }
@@ -174,48 +172,64 @@ void Engine::rebuild() {
         fresh.reserve(total);
         for (auto& p : parts) fresh.insert(fresh.end(), p.begin(), p.end());
     }
-    // carry every real contact's history over; one that left the candidates stays a candidate
-    std::vector<Contact> merged;
-    merged.reserve(fresh.size() + 16);
+    // carry every real contact over with its history and last forces; one that left the
+    // candidates stays a candidate until it separates
+    std::vector<ContactHistory> hist;
+    std::vector<ContactForce> force;
+    std::vector<ContactGeometry> geom;
+    hist.reserve(fresh.size() + 16);
+    force.reserve(fresh.size() + 16);
+    geom.reserve(fresh.size() + 16);
+    auto key_less = [](const ContactHistory& p, const ContactHistory& q) {
+        return p.i < q.i || (p.i == q.i && p.j < q.j);
+    };
     std::size_t a = 0, b = 0;
-    auto key_less = [](const Contact& p, const Contact& q) { return p.i < q.i || (p.i == q.i && p.j < q.j); };
-    while (a < fresh.size() || b < contacts_.size()) {
-        if (b < contacts_.size() && !contacts_[b].real) { ++b; continue; }
-        if (b >= contacts_.size()) { merged.push_back(fresh[a++]); continue; }
-        if (a >= fresh.size() || key_less(contacts_[b], fresh[a])) { merged.push_back(contacts_[b++]); continue; }
-        if (key_less(fresh[a], contacts_[b])) { merged.push_back(fresh[a++]); continue; }
-        merged.push_back(contacts_[b++]);
+    auto keep_old = [&](std::size_t k) { hist.push_back(hist_[k]); force.push_back(force_[k]); geom.push_back(geom_[k]); };
+    auto take_new = [&](std::size_t k) { hist.push_back(fresh[k]); force.emplace_back(); geom.emplace_back(); };
+    while (a < fresh.size() || b < hist_.size()) {
+        if (b < hist_.size() && !hist_[b].real) { ++b; continue; }
+        if (b >= hist_.size()) { take_new(a++); continue; }
+        if (a >= fresh.size() || key_less(hist_[b], fresh[a])) { keep_old(b++); continue; }
+        if (key_less(fresh[a], hist_[b])) { take_new(a++); continue; }
+        keep_old(b++);
         ++a;
     }
-    contacts_.swap(merged);
+    hist_.swap(hist);
+    force_.swap(force);
+    geom_.swap(geom);
     // per body, its pairs in ascending pair index: the order YADE sums a body's forces in
     inc_start_.assign(nb + 1, 0);
-    for (const Contact& c : contacts_) { ++inc_start_[c.i + 1]; ++inc_start_[c.j + 1]; }
+    for (const ContactHistory& c : hist_) { ++inc_start_[c.i + 1]; ++inc_start_[c.j + 1]; }
     for (int k = 0; k < nb; ++k) inc_start_[k + 1] += inc_start_[k];
     inc_.assign(inc_start_[nb], 0);
     std::vector<int32_t> fill(inc_start_.begin(), inc_start_.end() - 1);
-    for (std::size_t p = 0; p < contacts_.size(); ++p) {
-        inc_[fill[contacts_[p].i]++] = int32_t(p);
-        inc_[fill[contacts_[p].j]++] = int32_t(p);
+    for (std::size_t p = 0; p < hist_.size(); ++p) {
+        const int64_t wall = hist_[p].j >= n ? 1 : 0;
+        // YADE's body 1 is disk i of a disk pair and the wall of a wall pair
+        inc_[fill[hist_[p].i]++] = (int64_t(p) << 2) | ((wall ? 1 : 0) << 1) | wall;
+        inc_[fill[hist_[p].j]++] = (int64_t(p) << 2) | ((wall ? 0 : 1) << 1) | wall;
     }
-    xref_ = x_;
-    yref_ = y_;
+    xref_.resize(n);
+    yref_.resize(n);
+    for (int k = 0; k < n; ++k) { xref_[k] = body_[k].x; yref_[k] = body_[k].y; }
     wref_.resize(walls_.size());
     for (std::size_t k = 0; k < walls_.size(); ++k) wref_[k] = walls_[k].pos;
+    max_disp2_ = 0.0;
     need_rebuild_ = false;
     ++rebuilds_;
 }
 
 // ------------------------------------------------------------------ one pair
 
-void Engine::compute_disk_pair(Contact& c) const {
-    const int i = c.i, j = c.j;
-    const double dx = x_[j] - x_[i], dy = y_[j] - y_[i];
-    const double r1 = r_[i], r2 = r_[j];
+void Engine::compute_disk_pair(ContactHistory& c, ContactForce& f, ContactGeometry& g) const {
+    const Body& b1 = body_[c.i];
+    const Body& b2 = body_[c.j];
+    const double dx = b2.x - b1.x, dy = b2.y - b1.y;
+    const double r1 = b1.r, r2 = b2.r;
     bool is_new = false;
     if (!c.real) {
         const double D = r1 + r2;  // [3.1]: the test is D^2 - |d|^2 < 0, not overlap >= 0
-        if (D * D - (dx * dx + dy * dy) < 0) { c.active = false; return; }
+        if (D * D - (dx * dx + dy * dy) < 0) { f.active = false; return; }
         is_new = true;
         c.real = true;
         c.iter_made_real = iter_;
@@ -230,18 +244,18 @@ void Engine::compute_disk_pair(Contact& c) const {
     const Vec2 n{dx / L, dy / L};
     const double pen = (r1 + r2) - L;
     const double s1 = r1 - 0.5 * pen;
-    const double cpx = x_[i] + s1 * n.x, cpy = y_[i] + s1 * n.y;
+    const double cpx = b1.x + s1 * n.x, cpy = b1.y + s1 * n.y;
     const double o = is_new ? 0.0 : c.nox * n.y - c.noy * n.x;  // [3.3]
     c.nox = n.x;
     c.noy = n.y;
-    const Vec2 u = incident_velocity({vx_[i], vy_[i]}, {vx_[j], vy_[j]}, w_[i], w_[j], r1, r2, n, pen);
+    const Vec2 u = incident_velocity({b1.vx, b1.vy}, {b2.vx, b2.vy}, b1.w, b2.w, r1, r2, n, pen);
     const Vec2 dus = shear_increment(u, n, dyn_.dt);
     // rolling reference [3.4]
+    double bending = 0.0;
     if (is_new) {
-        c.q10w = qw_[i]; c.q10z = qz_[i]; c.q20w = qw_[j]; c.q20z = qz_[j];
-        c.bending = 0.0;
+        c.q10w = b1.qw; c.q10z = b1.qz; c.q20w = b2.qw; c.q20z = b2.qz;
     } else {
-        c.bending = relative_rotation(qw_[i], qz_[i], c.q10w, c.q10z, qw_[j], qz_[j], c.q20w, c.q20z);
+        bending = relative_rotation(b1.qw, b1.qz, c.q10w, c.q10z, b2.qw, b2.qz, c.q20w, c.q20z);
     }
     // law [6.1]
     Vec2 fs{c.fsx, c.fsy};
@@ -249,8 +263,8 @@ void Engine::compute_disk_pair(Contact& c) const {
     const double fn = normal_force(c.kn, pen);
     if (-fn > 0) {  // separated: the contact ends, its history is lost, no force this step
         c.real = false;
-        c.active = false;
         c.fsx = c.fsy = 0.0;
+        f.active = false;
         return;
     }
     fs = rotate_shear(fs, o);
@@ -258,27 +272,27 @@ void Engine::compute_disk_pair(Contact& c) const {
     c.fsx = fs.x;
     c.fsy = fs.y;
     const double fx = -(fn * n.x) - fs.x, fy = -(fn * n.y) - fs.y;
-    const double a1x = cpx - x_[i], a1y = cpy - y_[i];
-    const double a2x = cpx - x_[j], a2y = cpy - y_[j];
-    c.t1 = a1x * fy - a1y * fx;
-    c.t2 = -(a2x * fy - a2y * fx);
-    c.mz = rolling_moment(c.kr, c.bending);
-    c.fx = fx;
-    c.fy = fy;
-    c.pen = pen; c.nx = n.x; c.ny = n.y; c.cx = cpx; c.cy = cpy; c.fn = fn;
-    c.active = true;
+    const double a1x = cpx - b1.x, a1y = cpy - b1.y;
+    const double a2x = cpx - b2.x, a2y = cpy - b2.y;
+    f.fx = fx;
+    f.fy = fy;
+    f.t1 = a1x * fy - a1y * fx;
+    f.t2 = -(a2x * fy - a2y * fx);
+    f.mz = rolling_moment(c.kr, bending);
+    f.active = true;
+    g = ContactGeometry{pen, n.x, n.y, cpx, cpy, fn, bending};
 }
 
-void Engine::compute_wall_pair(Contact& c) const {
-    const int d = c.i;
+void Engine::compute_wall_pair(ContactHistory& c, ContactForce& f, ContactGeometry& g) const {
+    const Body& b = body_[c.i];
     const Wall& W = walls_[c.j - n_disks()];
     const int ax = W.axis;
-    const double p2 = ax == 0 ? x_[d] : y_[d];
-    const double r = r_[d];
+    const double p2 = ax == 0 ? b.x : b.y;
+    const double r = b.r;
     const double dist = (p2 + 0.0) - W.pos;  // [4]
     bool is_new = false;
     if (!c.real) {
-        if (std::fabs(dist) > r) { c.active = false; return; }
+        if (std::fabs(dist) > r) { f.active = false; return; }
         is_new = true;
         c.real = true;
         c.iter_made_real = iter_;
@@ -290,18 +304,18 @@ void Engine::compute_wall_pair(Contact& c) const {
     }
     const double sgn = dist > 0 ? 1.0 : -1.0;
     const Vec2 n = ax == 0 ? Vec2{sgn, 0.0 * sgn} : Vec2{0.0 * sgn, sgn};
-    const double cpx = ax == 0 ? W.pos : x_[d], cpy = ax == 0 ? y_[d] : W.pos;
+    const double cpx = ax == 0 ? W.pos : b.x, cpy = ax == 0 ? b.y : W.pos;
     const double pen = -(std::fabs(dist) - r);
     const double o = is_new ? 0.0 : c.nox * n.y - c.noy * n.x;
     c.nox = n.x;
     c.noy = n.y;
-    const Vec2 u = incident_velocity({W.vx, W.vy}, {vx_[d], vy_[d]}, 0.0, w_[d], r, r, n, pen);
+    const Vec2 u = incident_velocity({W.vx, W.vy}, {b.vx, b.vy}, 0.0, b.w, r, r, n, pen);
     const Vec2 dus = shear_increment(u, n, dyn_.dt);
     // law [6.2]
     if (pen < 0) {
         c.real = false;
-        c.active = false;
         c.fsx = c.fsy = 0.0;
+        f.active = false;
         return;
     }
     const double fn = c.kn * std::max(pen, 0.0);
@@ -312,9 +326,8 @@ void Engine::compute_wall_pair(Contact& c) const {
     c.fsy = fs.y;
     const double fx = -N.x - fs.x, fy = -N.y - fs.y;
     const double tw = (r - 0.5 * pen) * (n.x * fy - n.y * fx);
-    c.fx = fx; c.fy = fy; c.t1 = tw; c.t2 = tw; c.mz = 0.0;
-    c.pen = pen; c.nx = n.x; c.ny = n.y; c.cx = cpx; c.cy = cpy; c.fn = fn; c.bending = 0.0;
-    c.active = true;
+    f = ContactForce{fx, fy, tw, tw, 0.0, true};
+    g = ContactGeometry{pen, n.x, n.y, cpx, cpy, fn, 0.0};
 }
 
 // ------------------------------------------------------------------ forces and motion
@@ -322,21 +335,44 @@ void Engine::compute_wall_pair(Contact& c) const {
 void Engine::accumulate() {
     const int n = n_disks();
     const int nb = n + n_walls();
+    if (threads_ == 1) {
+        // one pass over the pairs in order: each body still receives its contributions in
+        // ascending pair index, as below, but memory is read in sequence
+        std::fill(fx_.begin(), fx_.end(), 0.0);
+        std::fill(fy_.begin(), fy_.end(), 0.0);
+        std::fill(t_.begin(), t_.end(), 0.0);
+        for (Wall& W : walls_) W.fx = W.fy = W.t = 0.0;
+        const std::size_t nc = hist_.size();
+        for (std::size_t p = 0; p < nc; ++p) {
+            const ContactForce& c = force_[p];
+            if (!c.active) continue;
+            const int i = hist_[p].i, j = hist_[p].j;
+            if (j < n) {
+                fx_[i] += c.fx; fy_[i] += c.fy; t_[i] += c.t1;
+                fx_[j] += -c.fx; fy_[j] += -c.fy; t_[j] += c.t2;
+                t_[i] += -c.mz;
+                t_[j] += c.mz;
+            } else {
+                Wall& W = walls_[j - n];
+                W.fx += c.fx; W.fy += c.fy; W.t += c.t1;
+                fx_[i] += -c.fx; fy_[i] += -c.fy; t_[i] += c.t2;
+            }
+        }
+        return;
+    }
 #pragma omp parallel for schedule(static)
     for (int b = 0; b < nb; ++b) {
         double fx = 0.0, fy = 0.0, t = 0.0;
         for (int32_t k = inc_start_[b]; k < inc_start_[b + 1]; ++k) {
-            const Contact& c = contacts_[inc_[k]];
+            const int64_t e = inc_[k];
+            const ContactForce& c = force_[e >> 2];
             if (!c.active) continue;
-            const bool wall_pair = c.j >= n;
-            // YADE's body 1 is disk i of a disk pair, and the wall of a wall pair
-            const bool body1 = wall_pair ? (b == c.j) : (b == c.i);
-            if (body1) {
+            if (!(e & 2)) {  // YADE's body 1
                 fx += c.fx; fy += c.fy; t += c.t1;
-                if (!wall_pair) t += -c.mz;
+                if (!(e & 1)) t += -c.mz;
             } else {
                 fx += -c.fx; fy += -c.fy; t += c.t2;
-                if (!wall_pair) t += c.mz;
+                if (!(e & 1)) t += c.mz;
             }
         }
         if (b < n) { fx_[b] = fx; fy_[b] = fy; t_[b] = t; }
@@ -348,19 +384,22 @@ void Engine::integrate() {
     const int n = n_disks();
     const double dt = dyn_.dt, delta = dyn_.damping, g = -dyn_.gravity;
     const bool dg = dyn_.damp_gravity;
-#pragma omp parallel for schedule(static)
+    const bool have_ref = xref_.size() == body_.size();
+    double d2max = max_disp2_;
+#pragma omp parallel for schedule(static) reduction(max : d2max)
     for (int k = 0; k < n; ++k) {
+        Body& b = body_[k];
         const uint8_t bl = blocked_[k];
-        if (!(bl & 1)) vx_[k] = velocity_update(vx_[k], fx_[k], m_[k], 0.0, dt, delta, dg);
-        if (!(bl & 2)) vy_[k] = velocity_update(vy_[k], fy_[k], m_[k], g, dt, delta, dg);
+        if (!(bl & 1)) b.vx = velocity_update(b.vx, fx_[k], m_[k], 0.0, dt, delta, dg);
+        if (!(bl & 2)) b.vy = velocity_update(b.vy, fy_[k], m_[k], g, dt, delta, dg);
         if (!(bl & 4)) {
-            const double alpha = damped(t_[k] / inertia_[k], w_[k], dt, delta);
-            w_[k] = w_[k] + dt * alpha;
+            const double alpha = damped(t_[k] / inertia_[k], b.w, dt, delta);
+            b.w = b.w + dt * alpha;
         }
-        x_[k] = x_[k] + vx_[k] * dt;
-        y_[k] = y_[k] + vy_[k] * dt;
-        double qw = qw_[k], qz = qz_[k];
-        const double w = w_[k];
+        b.x = b.x + b.vx * dt;
+        b.y = b.y + b.vy * dt;
+        double qw = b.qw, qz = b.qz;
+        const double w = b.w;
         if (w * w != 0) {
             const double aw = std::sqrt(w * w);
             const double e = w / aw;
@@ -376,21 +415,25 @@ void Engine::integrate() {
             qw = qw / s;
             qz = qz / s;
         }
-        qw_[k] = qw;
-        qz_[k] = qz;
+        b.qw = qw;
+        b.qz = qz;
+        if (have_ref) {
+            const double dx = b.x - xref_[k], dy = b.y - yref_[k];
+            d2max = std::max(d2max, dx * dx + dy * dy);
+        }
     }
+    max_disp2_ = d2max;
     for (Wall& W : walls_) W.pos = W.pos + (W.axis == 0 ? W.vx : W.vy) * dt;
 }
 
 void Engine::step() {
     if (must_rebuild()) rebuild();
     const int n = n_disks();
-    const int64_t nc = int64_t(contacts_.size());
+    const int64_t nc = int64_t(hist_.size());
 #pragma omp parallel for schedule(static)
     for (int64_t p = 0; p < nc; ++p) {
-        Contact& c = contacts_[p];
-        if (c.j < n) compute_disk_pair(c);
-        else compute_wall_pair(c);
+        if (hist_[p].j < n) compute_disk_pair(hist_[p], force_[p], geom_[p]);
+        else compute_wall_pair(hist_[p], force_[p], geom_[p]);
     }
     accumulate();
     integrate();
@@ -407,9 +450,11 @@ void Engine::step() {
 
 double Engine::elastic_energy() const {
     double e = 0.0;
-    for (const Contact& c : contacts_) {
-        if (!c.real || !c.active) continue;
-        e += normal_energy(c.kn, c.pen) + tangential_energy(c.ks, {c.fsx, c.fsy}) + rolling_energy(c.kr, c.bending);
+    for (std::size_t p = 0; p < hist_.size(); ++p) {
+        const ContactHistory& c = hist_[p];
+        if (!c.real || !force_[p].active) continue;
+        const ContactGeometry& g = geom_[p];
+        e += normal_energy(c.kn, g.pen) + tangential_energy(c.ks, {c.fsx, c.fsy}) + rolling_energy(c.kr, g.bending);
     }
     return e;
 }

@@ -36,23 +36,40 @@ struct Dynamics {
     bool damp_gravity = false;  //!< true: damping acts on the whole force; false: spares gravity
 };
 
+//! The hot state of a disk, one cache line: what a pair reads of each of its two disks.
+struct Body {
+    double x = 0, y = 0;     //!< centre [m]
+    double vx = 0, vy = 0;   //!< velocity at the half step [m/s]
+    double w = 0;            //!< angular velocity at the half step [rad/s]
+    double qw = 1, qz = 0;   //!< orientation: unit quaternion about z
+    double r = 0;            //!< radius [m]
+};
+
 //! One candidate pair and, when real, its contact history. For a disk-disk pair i < j are the
 //! two disks (YADE's body 1, body 2); for a wall pair i is the disk and j the wall's id, and
 //! YADE's body 1 is the wall (the normal points from the wall to the disk).
-struct Contact {
+struct ContactHistory {
     int32_t i = 0, j = 0;
-    bool real = false;        //!< the pair has touched and not separated since
-    bool active = false;      //!< carried force in the last step
     int64_t iter_made_real = -1;
-    double kn = 0, ks = 0, tan_phi = 0, kr = 0;  //!< fixed at creation
-    double fsx = 0, fsy = 0;                     //!< shear spring force on body 2 side convention of YADE
-    double nox = 0, noy = 0;                     //!< normal at the previous step
+    double kn = 0, ks = 0, tan_phi = 0, kr = 0;     //!< fixed at creation [N/m, N/m, -, N*m/rad]
+    double fsx = 0, fsy = 0;                        //!< shear spring force [N]
+    double nox = 0, noy = 0;                        //!< normal at the previous step
     double q10w = 1, q10z = 0, q20w = 1, q20z = 0;  //!< orientations at creation (rolling reference)
-    // results of the last step (exported, and summed into the bodies)
-    double pen = 0, nx = 0, ny = 0, cx = 0, cy = 0, fn = 0, bending = 0;
-    double fx = 0, fy = 0;     //!< force on body 1 [N]
-    double t1 = 0, t2 = 0;     //!< torque terms of the force on body 1 and body 2 [N*m]
-    double mz = 0;             //!< rolling moment: -mz on body 1, +mz on body 2 [N*m]
+    bool real = false;                              //!< the pair has touched and not separated since
+};
+
+//! What a pair contributes to its two bodies in the last step (read by the force sums).
+struct ContactForce {
+    double fx = 0, fy = 0;  //!< force on body 1 [N]
+    double t1 = 0, t2 = 0;  //!< torque terms of the force on body 1 and body 2 [N*m]
+    double mz = 0;          //!< rolling moment: -mz on body 1, +mz on body 2 [N*m]
+    bool active = false;    //!< carried force in the last step
+};
+
+//! The contact's geometry and normal force in the last step (for snapshots only).
+struct ContactGeometry {
+    double pen = 0, nx = 0, ny = 0, cx = 0, cy = 0;  //!< overlap [m], normal, contact point [m]
+    double fn = 0, bending = 0;                      //!< normal force [N], theta_r [rad]
 };
 
 struct Wall {
@@ -81,7 +98,7 @@ public:
     void run(int64_t steps);
 
     // state
-    int n_disks() const { return int(x_.size()); }
+    int n_disks() const { return int(body_.size()); }
     int n_walls() const { return int(walls_.size()); }
     int64_t iter() const { return iter_; }
     double time() const { return time_; }
@@ -89,14 +106,18 @@ public:
     const Dynamics& dynamics() const { return dyn_; }
     double skin() const { return skin_; }
     int64_t rebuilds() const { return rebuilds_; }
-    std::size_t n_candidates() const { return contacts_.size(); }
+    std::size_t n_candidates() const { return hist_.size(); }
     double elastic_energy() const;
 
     // everything, for snapshots and checkpoints (public on purpose: the bindings copy it)
-    std::vector<double> x_, y_, vx_, vy_, qw_, qz_, w_, r_, m_, inertia_, fx_, fy_, t_;
+    std::vector<Body> body_;
+    std::vector<double> m_, inertia_, fx_, fy_, t_;
     std::vector<uint8_t> blocked_;  //!< bit 1: x, 2: y, 4: rotation
     std::vector<Wall> walls_;
-    std::vector<Contact> contacts_;  //!< sorted by (i, j)
+    // candidate pairs, sorted by (i, j); the three arrays run in parallel
+    std::vector<ContactHistory> hist_;
+    std::vector<ContactForce> force_;
+    std::vector<ContactGeometry> geom_;
     int64_t iter_ = 0;
     double time_ = 0.0;
     bool servo_on_ = false;
@@ -111,8 +132,8 @@ private:
     void step();
     void rebuild();
     bool must_rebuild() const;
-    void compute_disk_pair(Contact& c) const;
-    void compute_wall_pair(Contact& c) const;
+    void compute_disk_pair(ContactHistory& h, ContactForce& f, ContactGeometry& g) const;
+    void compute_wall_pair(ContactHistory& h, ContactForce& f, ContactGeometry& g) const;
     void accumulate();
     void integrate();
 
@@ -124,7 +145,10 @@ private:
     bool need_rebuild_ = true;
     int64_t rebuilds_ = 0;
     std::vector<double> xref_, yref_, wref_;
-    std::vector<int32_t> inc_start_, inc_;  //!< per body (disks then walls): incident pair indices, ascending
+    double max_disp2_ = 0.0;  //!< largest squared displacement of a disk since the list was built
+    //! per body (disks then walls): its pairs in ascending pair index, as (index << 2) | (is body 2 << 1) | is wall pair
+    std::vector<int32_t> inc_start_;
+    std::vector<int64_t> inc_;
 };
 
 }  // namespace rollpack
