@@ -42,7 +42,7 @@ setup:
 # any node, and the arithmetic must stay YADE's (../shared/yade-disk-step.md).
 NATIVE_SRC := native/engine.cpp native/bindings.cpp native/engine.hpp native/kernels.hpp
 NATIVE_SO  := native/build/rollpack_native$(shell $(PY)-config --extension-suffix 2>/dev/null || echo .so)
-NATIVE_VERSION = 1.0+$(shell cat $(NATIVE_SRC) | sha1sum | cut -c1-12)
+NATIVE_VERSION = 1.0+$(shell { cat $(NATIVE_SRC); echo '$(CXXFLAGS_NATIVE)'; } | sha1sum | cut -c1-12)
 CXXFLAGS_NATIVE := -O3 -fno-math-errno -std=c++17 -fPIC -shared -fopenmp -ffp-contract=off -fno-fast-math -Wall
 
 .PHONY: native
