@@ -257,7 +257,7 @@ def test_energy_shows_no_drift_and_its_band_is_second_order_in_dt(engine_name):
     dt = 4e-8
     band1, drift1 = energy_band(engine_name, dt, 0.0, LONG[engine_name])
     band2, drift2 = energy_band(engine_name, dt / 2, 0.0, 2 * LONG[engine_name])
-    assert band1 < 1e-3
+    assert band1 < 1e-7  # measured 1.1e-9 of the energy
     assert abs(drift1) < 0.2 * band1 and abs(drift2) < 0.2 * band2
     assert 3.0 < band1 / band2 < 5.3
 
@@ -268,7 +268,7 @@ def test_sticking_contacts_store_and_return_energy_without_drift(engine_name):
     the radii as lever arms, so the band has a part of order overlap/r that does not
     shrink with dt; it is bounded all the same.)"""
     band, drift = energy_band(engine_name, 4e-8, 10.0, LONG[engine_name])
-    assert band < 1e-3
+    assert band < 1e-4  # measured 1.1e-6 of the energy
     assert abs(drift) < 0.2 * band
 
 
