@@ -1,12 +1,14 @@
 #!/usr/bin/python3
 """Run a yade-batch parameter table on a SLURM cluster as a job array.
 
-    /usr/bin/python3 scripts/slurm_sweep.py TABLE SWEEP_DIR [--partition P] [--time 24:00:00]
-                                            [--mem 2G] [--wait]
+    /usr/bin/python3 scripts/slurm_sweep.py TABLE SWEEP_DIR [--engine native|yade] [--partition P]
+                                            [--time 24:00:00] [--mem 2G] [--wait]
 
 One array task per row still to run (finished rows are skipped, interrupted
 ones resume from their checkpoints), each running scripts/pack.py on its row
-exactly as yade-batch would (YADE_BATCH=table:line), one thread each; then an
+exactly as yade-batch would (YADE_BATCH=table:line), one thread each (rows of
+a table without an engine column on --engine, default native; folders named
+as by scripts/sweep.py, so the two can finish each other's sweeps); then an
 aggregation job that depends on the whole array (afterany, so it runs even if
 a row fails) and reports failed rows with their logs. Job scripts and the job
 ids go to SWEEP_DIR/slurm/; logs to SWEEP_DIR/logs/<row>.log.
@@ -50,6 +52,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("table")
     ap.add_argument("sweep")
+    ap.add_argument("--engine", choices=sw.ENGINES, default=sw.DEFAULTS["engine"],
+                    help="engine of the rows of a table without an engine column (default: %(default)s)")
     ap.add_argument("--partition", default="")
     ap.add_argument("--time", default="")
     ap.add_argument("--mem", default="")
@@ -62,7 +66,7 @@ def main(argv=None) -> int:
         logs, jobs = os.path.join(sweep, "logs"), os.path.join(sweep, "slurm")
         os.makedirs(logs, exist_ok=True)
         os.makedirs(jobs, exist_ok=True)
-        pending, todo, done = sw.pending_table(t, sweep)
+        pending, todo, done = sw.pending_table(t, sweep, a.engine)
     except sw.TableError as e:
         print(f"slurm_sweep: error: {e}", file=sys.stderr)
         return 2
@@ -70,7 +74,7 @@ def main(argv=None) -> int:
     names = os.path.join(jobs, "names.txt")
     write(names, [n for _, n, _ in todo])
     report = [sys.executable if os.path.exists(sys.executable) else "/usr/bin/python3",
-              os.path.join(HERE, "sweep.py"), "--report", a.table, sweep]
+              os.path.join(HERE, "sweep.py"), "--report", "--engine", a.engine, os.path.abspath(a.table), sweep]
     agg = os.path.join(jobs, "aggregate.sh")
     write(agg, sbatch_header("rollpack-aggregate", a, [f"#SBATCH --output={logs}/aggregate.log",
                                                        f"cd {shlex.quote(ROOT)}", " ".join(map(shlex.quote, report))]))

@@ -347,6 +347,8 @@ def test_make_sweep_on_the_smoke_table_then_a_rerun_completes_only_what_is_missi
     assert (sweep / "figures" / "nu_vs_b.pdf").exists() and (sweep / "comparison.md").exists()
     rows = sorted(p for p in sweep.iterdir() if p.name.startswith("b="))
     assert len(rows) == 3 and all((p / "summary.json").exists() for p in rows)
+    assert all(runs.summary(str(p))["engine"] == "native" for p in rows)  # ENGINE=native, the default
+    assert "sweep: [3/3] row " in r.stdout
     # half-finished: one row loses its result (its checkpoint stays), the others are untouched
     (rows[0] / "summary.json").unlink()
     kept = {p.name: os.path.getmtime(p / "summary.json") for p in rows[1:]}
