@@ -20,13 +20,16 @@ Post-processing of rollpack 2-D DEM runs.
   aggregate SWEEP_DIR  analyse every run below SWEEP_DIR and write
                        SWEEP_DIR/summary.csv, summary_grouped.csv,
                        comparison.md and figures/*.png|pdf
+  compare-engines DIR  the runs below DIR grouped by (b, mu) and engine: mean
+                       and standard error over seeds of nu, Z, K, A per engine
+                       and their difference in units of its standard error
 """
 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="postproc", description=DESCRIPTION,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest="command", metavar="{analyze,aggregate}")
+    sub = p.add_subparsers(dest="command", metavar="{analyze,aggregate,compare-engines}")
     sub.required = True
 
     a = sub.add_parser("analyze", help="analyse run folder(s)",
@@ -52,6 +55,11 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--fabric-pairs", default="0.08:0.02,0.36:0.05,0.70:0.15",
                    help="(μ:b) pairs for fabric_polar, comma separated "
                         "(nearest present are used; default %(default)s)")
+    c = sub.add_parser("compare-engines", help="compare two engines over seeds",
+                       description="Group the runs below DIR by (b, mu) and engine and compare the "
+                                   "engines' means over seeds (markdown table).")
+    c.add_argument("sweep_dir", metavar="DIR")
+    c.add_argument("--out", help="also write the table to this file")
     return p
 
 
@@ -72,6 +80,9 @@ def _fmt(x):
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
+        if args.command == "compare-engines":
+            from .compare_engines import main as compare_main
+            return compare_main(args.sweep_dir, args.out)
         if args.command == "analyze":
             from .analyze import analyze_run
 

@@ -247,12 +247,11 @@ def test_killed_runs_resume_to_a_complete_converged_result(tmp_path, packed):
     assert h["step"].is_monotonic_increasing  # resumed history continues, nothing replayed twice
     assert list(dict.fromkeys(h["phase"])) == ["deposition", "deposition_equilibrium", "compression",
                                                "compression_equilibrium"]
-    # killed while the disks were still moving, the resumed run is the same packing
-    # process, not necessarily the same packing: a reload may change the order of the
-    # force sums, and a difference at roundoff grows in a dynamic phase as a new seed
-    # would (README: over 5 seeds at 150 disks nu spreads from 0.730 to 0.781, std 0.021)
-    base = runs.summary(packed["base"])
-    assert abs(s["volume_fraction"] - base["volume_fraction"]) < 0.03
+    # the native engine's checkpoint holds its whole state, so six kills and resumes later
+    # the run is the uninterrupted one, bit for bit: the same files, byte for byte
+    for f in ("particles.csv", "contacts.csv", "walls.csv", "history.csv", "deposited/contacts.csv"):
+        with open(os.path.join(out, f)) as a, open(os.path.join(packed["base"], f)) as b:
+            assert a.read() == b.read(), f
     assert s["sigma_v"] == pytest.approx(1e5, rel=0.01)
     # started again on the finished folder, it does nothing and says so
     again = runs.run(out)

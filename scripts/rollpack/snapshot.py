@@ -103,12 +103,13 @@ def motion_energy(s: Snapshot) -> float:
 
 def unbalanced_force(s: Snapshot, gravity: float) -> float:
     """Mean |net force| on a disk (contacts plus gravity) over the mean |contact force|:
-    0 at static equilibrium, about 1 or more in free motion; inf with no contact."""
+    0 at static equilibrium, about 1 or more in free motion; NaN (undefined, written as an
+    empty CSV field) while no contact carries force."""
     b, c = s.bodies, s.contacts
     net = np.hypot(b["fx"], b["fy"] - b["mass"] * gravity)
     f = np.hypot(c["fn"], c["ft"])
     mean_f = float(np.mean(f)) if len(f) else 0.0
-    return float(np.mean(net)) / mean_f if mean_f > 0 else float("inf")
+    return float(np.mean(net)) / mean_f if mean_f > 0 else float("nan")
 
 
 def stresses(wall_forces: dict, width: float, height: float) -> tuple[float, float]:
