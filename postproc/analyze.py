@@ -97,6 +97,8 @@ def compute(run: io.RunData) -> tuple[dict, np.ndarray]:
         "height": height,
         **{k: io.as_float(s.get(k)) for k in _PROVENANCE},
         "converged": _converged(s.get("converged")),
+        # runs from before the engine seam were all YADE's
+        "engine": str(s.get("engine") or "yade"),
         "simulation": {k: io.as_float(s.get(k)) for k in _SIMULATION},
         "fn_angular": {"theta_deg": fn_ang["theta_deg"], "fn_ratio": fn_ang["fn_ratio"],
                        "count": fn_ang["count"]},

@@ -20,16 +20,10 @@ from .aggregate import collect
 MEASURES = (("volume_fraction", "ν"), ("coordination_number", "Z"), ("K", "K"), ("A", "A"))
 
 
-def engine_of(sweep: Path, run: str) -> str:
-    s = io.read_summary(sweep / run / io.SUMMARY)
-    return str(s.get("engine") or "yade")  # runs from before the engine seam were YADE's
-
-
 def compare(sweep_dir) -> tuple[list[dict], str]:
     sweep = Path(sweep_dir)
     runs, _ = collect(sweep, run_figures=False)
     runs = runs[runs["error"] == ""].copy()
-    runs["engine"] = [engine_of(sweep, r) for r in runs["run"]]
     engines = sorted(runs["engine"].unique())
     rows, lines = [], []
     if len(engines) != 2:
