@@ -313,3 +313,19 @@ def test_mass_and_inertia_are_those_of_a_disk(engine_name):
     s = e.snapshot(contacts=False)
     assert body(s, 0, "mass") == pytest.approx(disk_mass(5e-4), rel=1e-15)
     assert body(s, 0, "inertia") == pytest.approx(0.5 * disk_mass(5e-4) * 25e-8, rel=1e-14)
+
+
+def test_an_unbuilt_native_engine_says_how_to_build_it(tmp_path, monkeypatch):
+    import sys
+
+    from rollpack.engines import EngineUnavailable, native
+    monkeypatch.setattr(native, "BUILD", str(tmp_path))  # an empty build folder
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if "native" not in p])
+    monkeypatch.delitem(sys.modules, "rollpack_native", raising=False)
+    with pytest.raises(EngineUnavailable, match="make setup"):
+        engines.check_available("native")
+
+
+def test_an_unknown_engine_is_refused():
+    with pytest.raises(ValueError, match="unknown engine 'lammps'"):
+        engines.engine_class("lammps")
