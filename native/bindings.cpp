@@ -104,8 +104,10 @@ py::dict bodies_of(const Engine& e) {
     d["y"] = per_body<double>(e, [](const Body& b) { return b.y; });
     d["vx"] = per_body<double>(e, [](const Body& b) { return b.vx; });
     d["vy"] = per_body<double>(e, [](const Body& b) { return b.vy; });
-    d["qw"] = per_body<double>(e, [](const Body& b) { return b.qw; });
-    d["qz"] = per_body<double>(e, [](const Body& b) { return b.qz; });
+    const bool angle = e.rotation() == Rotation::Angle;
+    d["qw"] = per_body<double>(e, [angle](const Body& b) { return angle ? std::cos(0.5 * b.theta) : b.qw; });
+    d["qz"] = per_body<double>(e, [angle](const Body& b) { return angle ? std::sin(0.5 * b.theta) : b.qz; });
+    d["theta"] = per_body<double>(e, [](const Body& b) { return b.theta; });
     d["omega"] = per_body<double>(e, [](const Body& b) { return b.w; });
     d["radius"] = per_body<double>(e, [](const Body& b) { return b.r; });
     d["mass"] = arr(e.m_); d["inertia"] = arr(e.inertia_);
@@ -144,16 +146,16 @@ py::dict state_of(const Engine& e) {
 void set_state(Engine& e, py::dict d) {
     py::dict b = d["bodies"];
     auto x = vecd(b, "x"), y = vecd(b, "y"), vx = vecd(b, "vx"), vy = vecd(b, "vy"), qw = vecd(b, "qw"),
-         qz = vecd(b, "qz"), w = vecd(b, "omega"), r = vecd(b, "radius");
+         qz = vecd(b, "qz"), w = vecd(b, "omega"), r = vecd(b, "radius"), th = vecd(b, "theta");
     e.m_ = vecd(b, "mass"); e.inertia_ = vecd(b, "inertia");
     e.fx_ = vecd(b, "fx"); e.fy_ = vecd(b, "fy"); e.t_ = vecd(b, "torque");
     e.blocked_ = vec<uint8_t>(b["blocked"]);
     const std::size_t n = x.size();
-    for (auto* v : {&y, &vx, &vy, &qw, &qz, &w, &r, &e.m_, &e.inertia_, &e.fx_, &e.fy_, &e.t_})
+    for (auto* v : {&y, &vx, &vy, &qw, &qz, &w, &r, &th, &e.m_, &e.inertia_, &e.fx_, &e.fy_, &e.t_})
         if (v->size() != n) throw std::invalid_argument("checkpoint: body arrays differ in length");
     if (e.blocked_.size() != n) throw std::invalid_argument("checkpoint: body arrays differ in length");
     e.body_.assign(n, Body{});
-    for (std::size_t k = 0; k < n; ++k) e.body_[k] = Body{x[k], y[k], vx[k], vy[k], w[k], qw[k], qz[k], r[k]};
+    for (std::size_t k = 0; k < n; ++k) e.body_[k] = Body{x[k], y[k], vx[k], vy[k], w[k], qw[k], qz[k], r[k], th[k]};
     py::dict wd = d["walls"];
     auto ax = vec<int64_t>(wd["axis"]);
     auto pos = vecd(wd, "position"), wvx = vecd(wd, "vx"), wvy = vecd(wd, "vy"), fx = vecd(wd, "fx"),
@@ -216,11 +218,14 @@ PYBIND11_MODULE(rollpack_native, m) {
 
     py::class_<Engine>(m, "Engine")
         .def(py::init([](double kn, double ks, double mu, double b, double dt, double gravity, double damping,
-                         bool damp_gravity, double skin) {
-                 return new Engine(ContactModel{kn, ks, mu, b}, Dynamics{dt, gravity, damping, damp_gravity}, skin);
+                         bool damp_gravity, double skin, const std::string& rotation) {
+                 if (rotation != "quaternion" && rotation != "angle")
+                     throw std::invalid_argument("rotation must be 'quaternion' or 'angle'");
+                 return new Engine(ContactModel{kn, ks, mu, b}, Dynamics{dt, gravity, damping, damp_gravity}, skin,
+                                   rotation == "angle" ? Rotation::Angle : Rotation::Quaternion);
              }),
              py::arg("kn"), py::arg("ks"), py::arg("mu"), py::arg("b"), py::arg("dt"), py::arg("gravity"),
-             py::arg("damping"), py::arg("damp_gravity"), py::arg("skin"))
+             py::arg("damping"), py::arg("damp_gravity"), py::arg("skin"), py::arg("rotation") = "quaternion")
         .def("add_disks",
              [](Engine& e, py::handle x, py::handle y, py::handle r, py::handle m, py::handle i) {
                  e.add_disks(vec<double>(x), vec<double>(y), vec<double>(r), vec<double>(m), vec<double>(i));
@@ -239,6 +244,9 @@ PYBIND11_MODULE(rollpack_native, m) {
         .def_property_readonly("n_walls", &Engine::n_walls)
         .def_property_readonly("rebuilds", &Engine::rebuilds)
         .def_property_readonly("n_candidates", &Engine::n_candidates)
+        .def_property_readonly("rotation", [](const Engine& e) {
+            return std::string(e.rotation() == Rotation::Angle ? "angle" : "quaternion");
+        })
         .def_property_readonly("damp_gravity", [](const Engine& e) { return e.dynamics().damp_gravity; })
         .def("elastic_energy", &Engine::elastic_energy)
         .def("bodies", &bodies_of)

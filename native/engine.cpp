@@ -11,8 +11,8 @@
 
 namespace rollpack {
 
-Engine::Engine(ContactModel model, Dynamics dyn, double skin)
-    : model_(model), dyn_(dyn), skin_(skin), tan_phi_(std::tan(std::atan(model.mu))) {
+Engine::Engine(ContactModel model, Dynamics dyn, double skin, Rotation rotation)
+    : model_(model), dyn_(dyn), skin_(skin), rotation_(rotation), tan_phi_(std::tan(std::atan(model.mu))) {
     if (!(skin > 0)) throw std::invalid_argument("neighbour skin must be > 0");
     if (!(dyn.dt > 0)) throw std::invalid_argument("dt must be > 0");
 }
@@ -52,6 +52,7 @@ void Engine::set_disk(int id, double x, double y, double qw, double qz, double v
     if (id < 0 || id >= n_disks()) throw std::out_of_range("no disk with that id");
     Body& b = body_[id];
     b.x = x; b.y = y; b.qw = qw; b.qz = qz; b.vx = vx; b.vy = vy; b.w = w;
+    b.theta = 2.0 * std::atan2(qz, qw);
     need_rebuild_ = true;
 }
 
@@ -252,10 +253,18 @@ void Engine::compute_disk_pair(ContactHistory& c, ContactForce& f, ContactGeomet
     const Vec2 dus = shear_increment(u, n, dyn_.dt);
     // rolling reference [3.4]
     double bending = 0.0;
-    if (is_new) {
-        c.q10w = b1.qw; c.q10z = b1.qz; c.q20w = b2.qw; c.q20z = b2.qz;
+    if (rotation_ == Rotation::Quaternion) {
+        if (is_new) {
+            c.q10w = b1.qw; c.q10z = b1.qz; c.q20w = b2.qw; c.q20z = b2.qz;
+        } else {
+            bending = relative_rotation(b1.qw, b1.qz, c.q10w, c.q10z, b2.qw, b2.qz, c.q20w, c.q20z);
+        }
+    } else if (is_new) {
+        c.q10z = b1.theta;
+        c.q20z = b2.theta;
     } else {
-        bending = relative_rotation(b1.qw, b1.qz, c.q10w, c.q10z, b2.qw, b2.qz, c.q20w, c.q20z);
+        bending = (b1.theta - c.q10z) - (b2.theta - c.q20z);
+        if (bending > M_PI || bending < -M_PI) bending = std::remainder(bending, 2.0 * M_PI);
     }
     // law [6.1]
     Vec2 fs{c.fsx, c.fsy};
@@ -398,6 +407,9 @@ void Engine::integrate() {
         }
         b.x = b.x + b.vx * dt;
         b.y = b.y + b.vy * dt;
+        if (rotation_ == Rotation::Angle) {
+            b.theta = b.theta + b.w * dt;
+        } else {
         double qw = b.qw, qz = b.qz;
         const double w = b.w;
         if (w * w != 0) {
@@ -417,6 +429,7 @@ void Engine::integrate() {
         }
         b.qw = qw;
         b.qz = qz;
+        }
         if (have_ref) {
             const double dx = b.x - xref_[k], dy = b.y - yref_[k];
             d2max = std::max(d2max, dx * dx + dy * dy);

@@ -41,9 +41,17 @@ struct Body {
     double x = 0, y = 0;     //!< centre [m]
     double vx = 0, vy = 0;   //!< velocity at the half step [m/s]
     double w = 0;            //!< angular velocity at the half step [rad/s]
-    double qw = 1, qz = 0;   //!< orientation: unit quaternion about z
+    double qw = 1, qz = 0;   //!< orientation: unit quaternion about z (quaternion rotation)
     double r = 0;            //!< radius [m]
+    double theta = 0;        //!< orientation: accumulated angle [rad] (angle rotation)
 };
+
+//! How orientations and relative rotations are computed. Quaternion: YADE's arithmetic, one
+//! rotation quaternion per step per disk and theta_r from the angle-axis form of the relative
+//! rotation (bit for bit YADE). Angle: the same leapfrog on the angle itself, theta += omega*dt,
+//! and theta_r = (theta1 - theta1_0) - (theta2 - theta2_0), wrapped to [-pi, pi] as YADE wraps
+//! it: the same discretisation with other roundoff, and no sin, cos, atan2 or sqrt in it.
+enum class Rotation { Quaternion, Angle };
 
 //! One candidate pair and, when real, its contact history. For a disk-disk pair i < j are the
 //! two disks (YADE's body 1, body 2); for a wall pair i is the disk and j the wall's id, and
@@ -54,7 +62,9 @@ struct ContactHistory {
     double kn = 0, ks = 0, tan_phi = 0, kr = 0;     //!< fixed at creation [N/m, N/m, -, N*m/rad]
     double fsx = 0, fsy = 0;                        //!< shear spring force [N]
     double nox = 0, noy = 0;                        //!< normal at the previous step
-    double q10w = 1, q10z = 0, q20w = 1, q20z = 0;  //!< orientations at creation (rolling reference)
+    //! orientations at creation (rolling reference): quaternions (w, z), or in angle
+    //! rotation the two angles in q10z and q20z
+    double q10w = 1, q10z = 0, q20w = 1, q20z = 0;
     bool real = false;                              //!< the pair has touched and not separated since
 };
 
@@ -81,7 +91,7 @@ struct Wall {
 
 class Engine {
 public:
-    Engine(ContactModel model, Dynamics dyn, double skin);
+    Engine(ContactModel model, Dynamics dyn, double skin, Rotation rotation = Rotation::Quaternion);
 
     // building
     void add_disks(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& r,
@@ -105,6 +115,7 @@ public:
     const ContactModel& model() const { return model_; }
     const Dynamics& dynamics() const { return dyn_; }
     double skin() const { return skin_; }
+    Rotation rotation() const { return rotation_; }
     int64_t rebuilds() const { return rebuilds_; }
     std::size_t n_candidates() const { return hist_.size(); }
     double elastic_energy() const;
@@ -140,6 +151,7 @@ private:
     ContactModel model_;
     Dynamics dyn_;
     double skin_;
+    Rotation rotation_;
     double tan_phi_;  //!< tan(atan(mu)), as YADE forms it from the friction angle
     int threads_ = 1;
     bool need_rebuild_ = true;

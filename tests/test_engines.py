@@ -13,13 +13,17 @@ import pytest
 from rollpack import engines
 from rollpack.model import KN, KS, ContactModel, Dynamics, disk_inertia, disk_mass
 
-ENGINES = ["native", "yade"]
+#: native (quaternion rotation: YADE's arithmetic), native-angle (native_rotation=angle), yade
+ENGINES = ["native", "native-angle", "yade"]
+SETUPS = {"native": ("native", {}), "native-angle": ("native", {"native_rotation": "angle"}), "yade": ("yade", {})}
 #: steps of the long energy runs: 1e5 on the native engine; YADE's per-step Python pass makes
 #: that minutes, so it runs a quarter of them (the same checks, over a shorter time)
-LONG = {"native": 100_000, "yade": 25_000}
+LONG = {"native": 100_000, "native-angle": 100_000, "yade": 25_000}
 
 
-def make(name, b=0.1, mu=0.5, dt=1e-7, gravity=0.0, damping=0.0, damp_gravity=False, **opts):
+def make(setup, b=0.1, mu=0.5, dt=1e-7, gravity=0.0, damping=0.0, damp_gravity=False, **opts):
+    name, options = SETUPS[setup]
+    opts = {**options, **opts}
     return engines.create(name, ContactModel.study(b=b, mu=mu),
                           Dynamics(dt=dt, gravity=gravity, damping=damping, damp_gravity=damp_gravity), **opts)
 

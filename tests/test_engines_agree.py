@@ -22,6 +22,8 @@ KEYS = ("x", "y", "vx", "vy", "omega", "angle", "fx", "fy", "torque")
 
 
 def heap(name, damp_gravity=False, **opts):
+    if name == "native":
+        opts.setdefault("native_rotation", "quaternion")  # YADE's arithmetic: bit for bit
     x, y, r = place_disks(40, WIDTH, HEIGHT, 0.474e-3, 1.423e-3, seed=5)
     e = engines.create(name, ContactModel.study(b=0.1, mu=0.36),
                        Dynamics(dt=1e-6, gravity=9.81, damping=0.2, damp_gravity=damp_gravity), **opts)
@@ -119,7 +121,7 @@ def test_native_checkpoint_resumes_bit_for_bit(tmp_path):
     path = str(tmp_path / "scene.native.npz")
     part.save(path)
     model, dyn = ContactModel.study(b=0.1, mu=0.36), Dynamics(dt=1e-6, gravity=9.81, damping=0.2)
-    resumed = engines.load("native", path, model, dyn)
+    resumed = engines.load("native", path, model, dyn, native_rotation="quaternion")
     resumed.run(30000 - 12345)
     straight_twin.run(30000 - 12345)
     a, b = state(resumed)[0], state(straight_twin)[0]
@@ -134,9 +136,14 @@ def test_native_checkpoint_refuses_another_law(tmp_path):
     path = str(tmp_path / "scene.native.npz")
     e.save(path)
     with pytest.raises(Exception, match="law"):
-        engines.load("native", path, ContactModel.study(b=0.15, mu=0.36), Dynamics(dt=1e-6, gravity=9.81))
+        engines.load("native", path, ContactModel.study(b=0.15, mu=0.36), Dynamics(dt=1e-6, gravity=9.81),
+                     native_rotation="quaternion")
     with pytest.raises(Exception, match="dynamics"):
-        engines.load("native", path, ContactModel.study(b=0.1, mu=0.36), Dynamics(dt=5e-7, gravity=9.81))
+        engines.load("native", path, ContactModel.study(b=0.1, mu=0.36), Dynamics(dt=5e-7, gravity=9.81),
+                     native_rotation="quaternion")
+    with pytest.raises(Exception, match="native_rotation"):
+        engines.load("native", path, ContactModel.study(b=0.1, mu=0.36), Dynamics(dt=1e-6, gravity=9.81),
+                     native_rotation="angle")
 
 
 def test_native_results_do_not_depend_on_the_thread_count(tmp_path):
@@ -145,8 +152,8 @@ def test_native_results_do_not_depend_on_the_thread_count(tmp_path):
     path = str(tmp_path / "scene.native.npz")
     e.save(path)
     model, dyn = ContactModel.study(b=0.1, mu=0.36), Dynamics(dt=1e-6, gravity=9.81, damping=0.2)
-    one = engines.load("native", path, model, dyn, threads=1)
-    two = engines.load("native", path, model, dyn, threads=2)
+    one = engines.load("native", path, model, dyn, threads=1, native_rotation="quaternion")
+    two = engines.load("native", path, model, dyn, threads=2, native_rotation="quaternion")
     one.run(5000)
     two.run(5000)
     a, s = state(one)
@@ -154,3 +161,53 @@ def test_native_results_do_not_depend_on_the_thread_count(tmp_path):
     assert len(s.contacts["id1"]) > 40
     for k in KEYS:
         assert np.array_equal(a[k], b[k]), k
+
+
+def test_angle_rotation_agrees_with_quaternion_rotation_from_a_frozen_state(tmp_path):
+    """native_rotation=angle (the default: orientation as an angle, theta_r as a difference
+    of angles) against YADE's quaternion arithmetic, from one mid-collapse state: the same
+    discretisation, so only roundoff differs: theta_r to 1e-12 rad (a difference of two angles
+    of order 1 carries an absolute roundoff of 1e-16, so small rolling moments differ by 1e-10
+    of the largest at once), and it grows as any roundoff does in a collapsing heap."""
+    import json
+
+    from rollpack.engines.native import module
+    rn = module()
+    ref = heap("native")
+    ref.run(60000)
+    path = str(tmp_path / "scene.native.npz")
+    ref.save(path)
+    z = np.load(path)
+    meta = json.loads(bytes(z["meta"]).decode())
+    st = {part: {} for part in ("bodies", "walls", "contacts")}
+    for key in z.files:
+        if "/" in key:
+            part, k = key.split("/", 1)
+            st[part][k] = z[key]
+    st["scalars"] = meta["scalars"]
+    b, c = st["bodies"], st["contacts"]
+    b["theta"] = 2 * np.arctan2(b["qz"], b["qw"])  # the same orientations, as angles
+    c["q10z"], c["q20z"] = 2 * np.arctan2(c["q10z"], c["q10w"]), 2 * np.arctan2(c["q20z"], c["q20w"])
+    m = ContactModel.study(b=0.1, mu=0.36)
+    fast = engines.create("native", m, Dynamics(dt=1e-6, gravity=9.81, damping=0.2), native_rotation="angle")
+    fast._e = rn.Engine(kn=m.normal.kn, ks=m.tangential.ks, mu=m.tangential.mu, b=m.rolling.b, dt=1e-6,
+                        gravity=9.81, damping=0.2, damp_gravity=False, skin=meta["skin"], rotation="angle")
+    fast._e.set_state(st)
+    fast.walls = dict(ref.walls)
+    assert len(ref.snapshot().contacts["id1"]) > 40
+    for more in (1, 9, 90):
+        ref.run(more)
+        fast.run(more)
+        a, sa = state(ref)
+        f, sf = state(fast)
+        d = rel_diff(a, f)
+        steps = ref.iter - 60000
+        for k in ("x", "y", "angle"):
+            assert d[k] <= 1e-13, f"{k}: {d[k]:.3g} after {steps}"
+        for k in ("vx", "vy", "omega"):
+            assert d[k] <= (1e-12 if steps == 1 else 1e-9), f"{k}: {d[k]:.3g} after {steps}"
+        for k in ("fx", "fy", "torque"):
+            assert d[k] <= (1e-9 if steps == 1 else 1e-5), f"{k}: {d[k]:.3g} after {steps}"
+        key = lambda s: np.lexsort((s.contacts["id2"], s.contacts["id1"]))  # noqa: E731
+        ta, tf = sa.contacts["theta_r"][key(sa)], sf.contacts["theta_r"][key(sf)]
+        assert np.max(np.abs(ta - tf)) <= 1e-12

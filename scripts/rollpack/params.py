@@ -49,6 +49,7 @@ DEFAULTS = dict(
     engine="native",            # native (rollpack's C++ engine) | yade (Debian's YADE) | standin (tests only)
     threads=1,                  # native engine: OpenMP threads (a fixed count always gives the same result)
     neighbour_skin=-0.5,        # native engine: Verlet skin [m] (negative: fraction of the smallest radius)
+    native_rotation="angle",    # native engine: angle (the default, faster) | quaternion (YADE's arithmetic, bit for bit)
     verlet_dist=-0.5,           # yade engine: collider Verlet distance (negative: fraction of the smallest radius)
 )
 
@@ -129,6 +130,7 @@ RULES = [
     ("servo_speed", lambda p: p["servo_speed"] > 0, "must be > 0"),
     ("threads", lambda p: p["threads"] >= 1, "must be >= 1"),
     ("neighbour_skin", lambda p: p["neighbour_skin"] != 0, "must be nonzero"),
+    ("native_rotation", lambda p: p["native_rotation"] in ("quaternion", "angle"), "must be quaternion or angle"),
     ("verlet_dist", lambda p: p["verlet_dist"] != 0, "must be nonzero"),
 ]
 

@@ -33,7 +33,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 ENGINES = ("native", "yade", "standin")
 
 #: the engine-only options each engine accepts (run parameters of the same names)
-OPTIONS = {"native": ("neighbour_skin", "threads"), "yade": ("verlet_dist",), "standin": ()}
+OPTIONS = {"native": ("neighbour_skin", "threads", "native_rotation"), "yade": ("verlet_dist",), "standin": ()}
 
 
 class EngineUnavailable(RuntimeError):

@@ -4,7 +4,10 @@ It does the arithmetic of YADE 2023.02a's step for this setup (../shared/yade-di
 sums each body's forces in (min id, max id) order, and so matches YADE run with
 ``loopOnSortedInteractions=True`` bit for bit (tests/test_engines_agree.py); a fixed thread
 count gives the same result whatever it is. Options: ``neighbour_skin`` [m] of the Verlet
-list (negative: that fraction of the smallest radius), ``threads`` (OpenMP threads).
+list (negative: that fraction of the smallest radius), ``threads`` (OpenMP threads),
+``native_rotation``: ``quaternion`` (YADE's arithmetic for orientations and theta_r, bit for
+bit) or ``angle`` (the same leapfrog on the angle itself, theta += omega*dt, and theta_r as a
+difference of angles: the same discretisation with other roundoff, cheaper).
 Checkpoints are ``.native.npz`` files: every body, wall and contact history, the servo,
 and the law's and the dynamics' records, which loading checks.
 """
@@ -46,7 +49,8 @@ class NativeEngine:
     name = "native"
     checkpoint_suffix = ".native.npz"
 
-    def __init__(self, model, dynamics, neighbour_skin: float = -0.5, threads: int = 1):
+    def __init__(self, model, dynamics, neighbour_skin: float = -0.5, threads: int = 1,
+                 native_rotation: str = "angle"):
         self._rn = module()
         self.version = self._rn.__version__
         self.model, self.dynamics = model, dynamics
@@ -55,13 +59,17 @@ class NativeEngine:
             raise ValueError("neighbour_skin must be nonzero")
         if self.threads < 1:
             raise ValueError(f"threads must be >= 1, got {threads}")
+        if native_rotation not in ("quaternion", "angle"):
+            raise ValueError(f"native_rotation must be 'quaternion' or 'angle', got {native_rotation!r}")
+        self.rotation = native_rotation
         self.walls: dict[str, int] = {}
         self._e = None
 
     def _engine(self, skin: float):
         m, d = self.model, self.dynamics
         e = self._rn.Engine(kn=m.normal.kn, ks=m.tangential.ks, mu=m.tangential.mu, b=m.rolling.b, dt=d.dt,
-                            gravity=d.gravity, damping=d.damping, damp_gravity=d.damp_gravity, skin=skin)
+                            gravity=d.gravity, damping=d.damping, damp_gravity=d.damp_gravity, skin=skin,
+                            rotation=self.rotation)
         e.set_threads(self.threads)
         return e
 
@@ -148,7 +156,8 @@ class NativeEngine:
         arrays = {f"{part}/{k}": np.asarray(v) for part in ("bodies", "walls", "contacts") for k, v in st[part].items()}
         meta = dict(engine=self.name, version=self.version, law=self.model.record(),
                     dynamics={k: v for k, v in self.dynamics.record().items() if k != "damp_gravity"},
-                    skin=self._skin_used(), walls=self.walls, scalars=dict(st["scalars"]))
+                    skin=self._skin_used(), rotation=self.rotation, walls=self.walls,
+                    scalars=dict(st["scalars"]))
         buf = io.BytesIO()
         np.savez(buf, meta=np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8), **arrays)
         atomic_write_bytes(path, buf.getvalue(), fault_point="scene")
@@ -158,7 +167,8 @@ class NativeEngine:
         return self.skin_option if self.skin_option > 0 else -self.skin_option * float(np.min(r))
 
     @classmethod
-    def load(cls, path: str, model, dynamics, neighbour_skin: float = -0.5, threads: int = 1) -> "NativeEngine":
+    def load(cls, path: str, model, dynamics, neighbour_skin: float = -0.5, threads: int = 1,
+             native_rotation: str = "angle") -> "NativeEngine":
         try:
             z = np.load(path, allow_pickle=False)
             meta = json.loads(bytes(z["meta"]).decode())
@@ -169,7 +179,10 @@ class NativeEngine:
         check_record("law", meta["law"], model.record(), path)
         check_record("dynamics", meta["dynamics"],
                      {k: v for k, v in dynamics.record().items() if k != "damp_gravity"}, path)
-        eng = cls(model, dynamics, neighbour_skin, threads)
+        if meta.get("rotation", "quaternion") != native_rotation:
+            raise CheckpointMismatch(f"checkpoint {path} was written with native_rotation="
+                                     f"{meta.get('rotation')!r}, this run asks for {native_rotation!r}")
+        eng = cls(model, dynamics, neighbour_skin, threads, native_rotation)
         eng._e = eng._engine(float(meta["skin"]))
         state = {part: {} for part in ("bodies", "walls", "contacts")}
         for key in z.files:
