@@ -45,7 +45,7 @@ SUMMARY_COLUMNS = (
     "volume_fraction", "coordination_number", "coordination_number_all",
     "rattler_fraction", "sigma_v", "sigma_h", "K", "A", "A_stderr", "A_r2",
     "fabric_anisotropy", "fabric_direction_deg", "weak_contact_fraction",
-    "mean_fn", "converged", "engine",
+    "mean_fn", "converged", "engine", "engine_variant",
 )
 #: Quantities averaged per (mu, b) in summary_grouped.csv and the figures.
 GROUPED = ("volume_fraction", "coordination_number", "coordination_number_all",
@@ -107,7 +107,7 @@ def collect(sweep_dir, force=False, run_figures=True, strict=False):
     for col in SUMMARY_COLUMNS:
         if col not in runs.columns:
             runs[col] = np.nan
-    numeric = [c for c in runs.columns if c not in ("run", "converged", "engine", "error")]
+    numeric = [c for c in runs.columns if c not in ("run", "converged", "engine", "engine_variant", "error")]
     runs[numeric] = runs[numeric].apply(pd.to_numeric, errors="coerce")
     for col in ("seed", "n", "n_particles", "n_contacts"):
         v = runs[col]

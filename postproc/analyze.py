@@ -99,6 +99,9 @@ def compute(run: io.RunData) -> tuple[dict, np.ndarray]:
         "converged": _converged(s.get("converged")),
         # runs from before the engine seam were all YADE's
         "engine": str(s.get("engine") or "yade"),
+        # the native engine's arithmetic for rotations (quaternion: YADE's, bit for bit; angle)
+        "engine_variant": (f"native ({s.get('native_rotation', 'quaternion')})"
+                           if s.get("engine") == "native" else str(s.get("engine") or "yade")),
         "simulation": {k: io.as_float(s.get(k)) for k in _SIMULATION},
         "fn_angular": {"theta_deg": fn_ang["theta_deg"], "fn_ratio": fn_ang["fn_ratio"],
                        "count": fn_ang["count"]},

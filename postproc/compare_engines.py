@@ -21,30 +21,36 @@ MEASURES = (("volume_fraction", "ν"), ("coordination_number", "Z"), ("K", "K"),
 
 
 def compare(sweep_dir) -> tuple[list[dict], str]:
+    """Every pair of engine variants (native (angle), native (quaternion), yade) present."""
     sweep = Path(sweep_dir)
     runs, _ = collect(sweep, run_figures=False)
     runs = runs[runs["error"] == ""].copy()
-    engines = sorted(runs["engine"].unique())
+    variants = sorted(runs["engine_variant"].dropna().unique())
     rows, lines = [], []
-    if len(engines) != 2:
-        return rows, f"compare-engines: need runs of exactly two engines below {sweep}, found {engines}\n"
-    e1, e2 = engines
-    lines.append(f"| b | μ | measure | {e1} (mean ± se, n) | {e2} (mean ± se, n) | difference | difference / se |")
-    lines.append("|---|---|---|---|---|---|---|")
+    if len(variants) < 2:
+        return rows, f"compare-engines: need runs of two engines below {sweep}, found {variants}\n"
+    lines.append("| b | μ | measure | A | B | A: mean ± se (n) | B: mean ± se (n) | A − B | (A − B) / se |")
+    lines.append("|---|---|---|---|---|---|---|---|---|")
+    cell = lambda s: f"{s[0]:.4f} ± {s[1]:.4f} ({s[2]})"  # noqa: E731
     for (b, mu), g in runs.groupby(["b", "mu"]):
         for col, label in MEASURES:
             stats = {}
-            for e in engines:
-                v = g.loc[g["engine"] == e, col].dropna().to_numpy(float)
+            for e in variants:
+                v = g.loc[g["engine_variant"] == e, col].dropna().to_numpy(float)
                 se = float(np.std(v, ddof=1) / math.sqrt(len(v))) if len(v) > 1 else math.nan
                 stats[e] = (float(np.mean(v)) if len(v) else math.nan, se, len(v))
-            d = stats[e1][0] - stats[e2][0]
-            se_d = math.hypot(stats[e1][1], stats[e2][1])
-            z = d / se_d if se_d > 0 else math.nan
-            rows.append(dict(b=b, mu=mu, measure=col, difference=d, se=se_d, z=z,
-                             **{f"{e}_{k}": v for e in engines for k, v in zip(("mean", "se", "n"), stats[e])}))
-            cell = lambda s: f"{s[0]:.4f} ± {s[1]:.4f} ({s[2]})"  # noqa: E731
-            lines.append(f"| {b:g} | {mu:g} | {label} | {cell(stats[e1])} | {cell(stats[e2])} | {d:+.4f} | {z:+.2f} |")
+            for k, e1 in enumerate(variants):
+                for e2 in variants[k + 1:]:
+                    if not (stats[e1][2] and stats[e2][2]):
+                        continue
+                    d = stats[e1][0] - stats[e2][0]
+                    se_d = math.hypot(stats[e1][1], stats[e2][1])
+                    z = d / se_d if se_d > 0 else math.nan
+                    rows.append(dict(b=b, mu=mu, measure=col, a=e1, b_engine=e2, difference=d, se=se_d, z=z,
+                                     a_mean=stats[e1][0], a_se=stats[e1][1], a_n=stats[e1][2],
+                                     b_mean=stats[e2][0], b_se=stats[e2][1], b_n=stats[e2][2]))
+                    lines.append(f"| {b:g} | {mu:g} | {label} | {e1} | {e2} | {cell(stats[e1])} | "
+                                 f"{cell(stats[e2])} | {d:+.4f} | {z:+.2f} |")
     return rows, "\n".join(lines) + "\n"
 
 

@@ -149,7 +149,7 @@ def write_run(path, b: float = 0.05, mu: float = 0.36, seed: int = 0,
               nu: float | None = None, A: float | None = None, K: float | None = None,
               keep: float | None = None, sigma_v: float = 1.0e4,
               top_force: bool = True, angle_column: bool = True,
-              deposited: bool = False) -> dict:
+              deposited: bool = False, engine: str | None = None) -> dict:
     """Write a synthetic run folder; returns the values it was built with.
 
     Returns a dict with nu, A, K, sigma_v, sigma_h (N/m), width, height (m),
@@ -252,7 +252,7 @@ def write_run(path, b: float = 0.05, mu: float = 0.36, seed: int = 0,
                "coordination_number": float("nan"), "sigma_v": sv,
                "sigma_h": sigma_h if top_force else 0.0,
                "K": K if top_force else None, "converged": True,
-               "generator": "tests/synthetic.py"}
+               "generator": "tests/synthetic.py", **({"engine": engine} if engine else {})}
     with open(path / "summary.json", "w") as fh:
         json.dump({k: (None if isinstance(v, float) and math.isnan(v) else v)
                    for k, v in summary.items()}, fh, indent=2)

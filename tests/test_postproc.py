@@ -460,3 +460,20 @@ def test_atomic_write_leaves_no_partial_file(tmp_path):
         io.atomic_write(target, boom)
     assert json.loads(target.read_text())["b"] == 2.0
     assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
+
+
+def test_compare_engines_reports_differences_in_standard_errors(tmp_path):
+    from postproc.compare_engines import compare
+    Ks = [0.50, 0.52, 0.55, 0.53]
+    for seed, K in enumerate(Ks):
+        synthetic.write_run(tmp_path / f"yade-{seed}", b=0.05, mu=0.36, seed=seed, K=K, engine="yade")
+        synthetic.write_run(tmp_path / f"native-{seed}", b=0.05, mu=0.36, seed=seed, K=K + 0.1, engine="native")
+    rows, table = compare(tmp_path)
+    k = next(r for r in rows if r["measure"] == "K")
+    se = np.std(Ks, ddof=1) / np.sqrt(len(Ks))
+    assert {k["a"], k["b_engine"]} == {"native (quaternion)", "yade"}
+    assert k["a_n"] == k["b_n"] == 4
+    sign = 1 if k["a"].startswith("native") else -1
+    assert k["difference"] == pytest.approx(sign * 0.1, rel=1e-9)
+    assert k["z"] == pytest.approx(sign * 0.1 / (np.sqrt(2) * se), rel=1e-9)
+    assert "| K |" in table
