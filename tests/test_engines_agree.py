@@ -169,22 +169,13 @@ def test_angle_rotation_agrees_with_quaternion_rotation_from_a_frozen_state(tmp_
     discretisation, so only roundoff differs: theta_r to 1e-12 rad (a difference of two angles
     of order 1 carries an absolute roundoff of 1e-16, so small rolling moments differ by 1e-10
     of the largest at once), and it grows as any roundoff does in a collapsing heap."""
-    import json
-
-    from rollpack.engines.native import module
+    from rollpack.engines.native import module, read_checkpoint
     rn = module()
     ref = heap("native")
     ref.run(60000)
     path = str(tmp_path / "scene.native.npz")
     ref.save(path)
-    z = np.load(path)
-    meta = json.loads(bytes(z["meta"]).decode())
-    st = {part: {} for part in ("bodies", "walls", "contacts")}
-    for key in z.files:
-        if "/" in key:
-            part, k = key.split("/", 1)
-            st[part][k] = z[key]
-    st["scalars"] = meta["scalars"]
+    meta, st = read_checkpoint(path)
     b, c = st["bodies"], st["contacts"]
     b["theta"] = 2 * np.arctan2(b["qz"], b["qw"])  # the same orientations, as angles
     c["q10z"], c["q20z"] = 2 * np.arctan2(c["q10z"], c["q10w"]), 2 * np.arctan2(c["q20z"], c["q20w"])

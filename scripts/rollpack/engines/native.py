@@ -45,6 +45,23 @@ def module():
     return rollpack_native
 
 
+def read_checkpoint(path: str) -> tuple[dict, dict]:
+    """(meta, state) of a native checkpoint: meta the records (engine, law, dynamics, skin,
+    rotation, walls), state the engine's arrays as set_state takes them."""
+    try:
+        z = np.load(path, allow_pickle=False)
+        meta = json.loads(bytes(z["meta"]).decode())
+    except (OSError, ValueError, KeyError) as e:
+        raise CheckpointMismatch(f"{path} is not a native checkpoint: {e}") from None
+    state = {part: {} for part in ("bodies", "walls", "contacts")}
+    for key in z.files:
+        if "/" in key:
+            part, k = key.split("/", 1)
+            state[part][k] = z[key]
+    state["scalars"] = meta["scalars"]
+    return meta, state
+
+
 class NativeEngine:
     name = "native"
     checkpoint_suffix = ".native.npz"
@@ -169,11 +186,7 @@ class NativeEngine:
     @classmethod
     def load(cls, path: str, model, dynamics, neighbour_skin: float = -0.5, threads: int = 1,
              native_rotation: str = "angle") -> "NativeEngine":
-        try:
-            z = np.load(path, allow_pickle=False)
-            meta = json.loads(bytes(z["meta"]).decode())
-        except (OSError, ValueError, KeyError) as e:
-            raise CheckpointMismatch(f"{path} is not a native checkpoint: {e}") from None
+        meta, state = read_checkpoint(path)
         if meta.get("engine") != cls.name:
             raise CheckpointMismatch(f"checkpoint {path} was written by engine {meta.get('engine')!r}, not native")
         check_record("law", meta["law"], model.record(), path)
@@ -184,12 +197,6 @@ class NativeEngine:
                                      f"{meta.get('rotation')!r}, this run asks for {native_rotation!r}")
         eng = cls(model, dynamics, neighbour_skin, threads, native_rotation)
         eng._e = eng._engine(float(meta["skin"]))
-        state = {part: {} for part in ("bodies", "walls", "contacts")}
-        for key in z.files:
-            if "/" in key:
-                part, k = key.split("/", 1)
-                state[part][k] = z[key]
-        state["scalars"] = meta["scalars"]
         eng._e.set_state(state)
         eng.walls = {k: int(v) for k, v in meta["walls"].items()}
         return eng
