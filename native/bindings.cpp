@@ -78,6 +78,11 @@ py::dict contacts_of(const Engine& e, bool all_state) {
     d["kn"] = column<double>(idx, [&](std::size_t k) { return H[k].kn; });
     d["ks"] = column<double>(idx, [&](std::size_t k) { return H[k].ks; });
     d["active"] = column<bool>(idx, [&](std::size_t k) { return F[k].active; });
+    // each contact's elastic energy [J]: normal, tangential and rolling springs
+    d["elastic_energy"] = column<double>(idx, [&](std::size_t k) {
+        return normal_energy(H[k].kn, G[k].pen) + tangential_energy(H[k].ks, {H[k].fsx, H[k].fsy}) +
+               rolling_energy(H[k].kr, G[k].bending);
+    });
     if (all_state) {
         d["i"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(H[k].i); });
         d["j"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(H[k].j); });

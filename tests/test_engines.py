@@ -333,3 +333,16 @@ def test_an_unbuilt_native_engine_says_how_to_build_it(tmp_path, monkeypatch):
 def test_an_unknown_engine_is_refused():
     with pytest.raises(ValueError, match="unknown engine 'lammps'"):
         engines.engine_class("lammps")
+
+
+@pytest.mark.parametrize("setup", ["native", "native-angle"])
+def test_each_native_contact_reports_its_elastic_energy(setup):
+    e = caged_disk(setup, 4e-8, 10.0)
+    e.run(300)
+    c = e._e.contacts()
+    s = e.snapshot()
+    own = 0.5 * c["kn"] * c["overlap"] ** 2 + 0.5 * s.contacts["ft"] ** 2 / c["ks"] \
+        + 0.5 * c["kr"] * c["theta_r"] ** 2
+    assert len(own) == 2 and np.all(own > 0)
+    np.testing.assert_allclose(c["elastic_energy"], own, rtol=1e-12)
+    assert np.sum(c["elastic_energy"]) == pytest.approx(e.elastic_energy(), rel=1e-14)
