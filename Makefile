@@ -83,13 +83,29 @@ sweep-slurm: setup
 paper: setup
 	$(PY) scripts/sweep.py params/paper.table runs/paper --jobs $(JOBS) --engine $(ENGINE)
 
-# benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv).
-# From a clean checkout about 2.5 h on 2 cores: real runs of 500, 1,000 and 5,000 disks
-# and 30 min of a real 19,186-disk run; packings in bench/work/ are reused after that.
-bench: setup
-	$(PY) bench/bench.py --sizes 500,1000,5000 --full 19186 --partial-minutes 30
+# benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv), on the native
+# engine, YADE and Debian's LAMMPS (the outside reference; GNU time measures peak RSS).
+# From an empty bench/work/ on a quiet 2-core machine about 1 h: real native runs of 1,000, 5,000
+# and 19,186 disks (dt = 5e-7 s; the last about half an hour), then about 20 min of measurements;
+# runs in bench/work/ made by the current native build are reused. bench-quick: 200 and 500
+# disks, a few minutes, its report in bench/work/quick/ (never bench/RESULTS.md).
+BENCH_DEBS := lammps time
+.PHONY: bench-debs
+bench-debs:
+	@missing=""; for p in $(BENCH_DEBS); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "rollpack: installing from Debian for the benchmarks:$$missing"; \
+	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing >/dev/null \
+	  || { echo "rollpack: could not install$$missing (need root or sudo)"; exit 1; }; \
+	fi
 
-bench-quick: setup
+bench: setup bench-debs
+	$(PY) bench/bench.py --sizes 1000,5000,19186 --throughput-sizes 5000,19186 --reps 3
+
+bench-quick: setup bench-debs
 	$(PY) bench/bench.py --quick
 
 clean:

@@ -1,453 +1,746 @@
 #!/usr/bin/python3
 """rollpack's benchmarks: ratios measured side by side in one run on one machine.
 
-    /usr/bin/python3 bench/bench.py [--quick] [--sizes 500,1000,5000] [--reps 3]
-                                    [--full 19186 [--partial-minutes 30] [--partial-only]]
+    /usr/bin/python3 bench/bench.py [--sizes 1000,5000,19186] [--throughput-sizes 5000,19186]
+                                    [--reps 3] [--cores 2] [--out bench] [--keep-runs] [--runs-only]
+    /usr/bin/python3 bench/bench.py --quick        # small sizes, a few minutes, report in bench/work/quick/
 
-Writes bench/RESULTS.md and bench/results.csv. Every comparison alternates its
-variants on the same packing (A B C A B C ...) and reports the median of the
-repetitions; nothing here is a test and nothing asserts a time.
+Writes RESULTS.md and results.csv into --out (bench/ by default; bench/work/quick/ with --quick, so
+a quick check never overwrites the measurement). Every comparison alternates its variants on the
+same state (A B C A B C ...) and reports the median of --reps repetitions; nothing here is a
+test and nothing asserts a time. Every measurement runs in a process of its own
+(bench/worker.py, or `lmp` for LAMMPS), one at a time unless said, one thread unless said.
 
-1. the law's cost: steps/s of (a) rollpack's exact per-contact kr, (b) YADE's
-   stock rolling law (alphaKr-based kr, no Python pass), (c) YADE's law with no
-   moments, on the same settled packing;
-2. the scenario's cost: the share of wall time spent outside YADE's engines in a
-   real run (sampling, steady test, progress, checkpoints) and in the kr pass;
-3. time to result: steps and wall time of each phase of real runs;
-4. threads: one thread against two (-j2) for one job, and two one-thread jobs
-   against one two-thread job;
-5. each speed-up against what it replaced;
-6. with --full N: a real N-disk run measured for a fixed wall time, the law's cost
-   on its state, and the full study projected from those parts.
+Fixtures: real runs of scripts/pack.py on the native engine (engine=native threads=1, b = 0.05,
+mu = 0.36, seed 1, the study's dt = 5e-7 s), one per size in --sizes, kept in
+bench/work/pack-n<N>/ and re-made when the native build has changed since (--keep-runs: keep
+them anyway, marked). Their exported final state (bodies and walls, bench/convert.py) is
+loaded into every engine: a native checkpoint, a YADE scene per rolling mode, a LAMMPS data
+file (bench/work/states-n<N>/). Contacts are not carried over: they re-form from the overlaps
+in the first step, with tangential and rolling springs from zero (the packing then relaxes a
+little; each table gives the contacts the engines had after their timed steps).
+
+Sections:
+1. throughput: particle-steps per second per core on the settled packings of
+   --throughput-sizes: native (1 thread), YADE with the study's exact kr, YADE's stock rolling
+   law, Debian's LAMMPS (pair_style granular, the nearest law it has) as the outside reference;
+2. YADE's law cost (the kept YADE section): exact kr, stock rolling, no moments, and the share
+   of YADE's exact stepping spent in its Python kr pass;
+3. threads: native with 2 threads against 1 at the largest size, and two one-thread jobs at once
+   (what `make paper` runs on 2 cores) against one alone;
+4. memory: peak RSS of the processes of sections 1 and 3 at the largest size, and of the real
+   protocol run at that size;
+5. time to result: the real runs' own records (summary.json: wall_clock_seconds, steps, phases,
+   the share spent outside the engine), and `make paper` from the measured full-size run;
+6. faster, same physics (the kept YADE micro-benchmarks, and the native counterpart): YADE's kr
+   pass against its first version, YADE's collider Verlet distance and the native engine's
+   neighbour skin on disks landing and piling up.
+
+Dropped from the YADE-only bench, which no longer apply: YADE with 2 threads (YADE is the
+reference, run with one thread, whose summation order is reproducible); the kr pass share of
+real runs (the real runs are native: no kr pass); the partial 19,186-disk YADE run and the
+study projected from it (the full-size run is now measured whole, on the native engine).
+
+Duration from an empty bench/work/ on a quiet 2-core machine: the real runs (1,000 disks about a
+minute, 5,000 several minutes, 19,186 disks about half an hour), then about 20 min of
+measurements. With the runs kept: the measurements only.
 """
+from __future__ import annotations
+
 import argparse
 import csv
+import glob
 import io
 import json
+import math
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-sys.path[:0] = [os.path.join(ROOT, "scripts"), os.path.join(ROOT, "yade-law")]
+sys.path[:0] = [HERE, os.path.join(ROOT, "scripts"), os.path.join(ROOT, "yade-law"), ROOT]
 PY = "/usr/bin/python3"
 WORK = os.path.join(HERE, "work")
+LMP = "lmp"
+PAPER_TABLE = os.path.join(ROOT, "params", "paper.table")
 
-from rollpack.export import atomic_write_text, write_json  # noqa: E402  (needs the path above)
-from rollpack.runfolder import RunFolder  # noqa: E402
+import convert  # noqa: E402  (bench/convert.py; needs the path above)
+from rollpack.export import atomic_write_text, write_json  # noqa: E402
+
+DEFAULT_SIZES = (1000, 5000, 19186)
+DEFAULT_THROUGHPUT = (5000, 19186)
+QUICK_SIZES = (200, 500)
+#: particle-steps timed per measurement, by engine (about 5 s each on one core); --quick: QUICK_SCALE of it
+BUDGET = {"native": 1.0e8, "yade": 3.0e6, "lammps": 2.0e7}
+QUICK_SCALE = 0.05
+MIN_STEPS = 50
+WARMUP = 20
+#: the throughput variants, in the order they alternate
+THROUGHPUT = {"native": "native, 1 thread", "yade_exact": "YADE exact kr", "yade_stock": "YADE stock rolling",
+              "yade_none": "YADE no moments", "lammps": "LAMMPS granular"}
+#: the collider's Verlet distance (YADE) and the neighbour skin (native), as fractions of the smallest radius
+SKINS = (-0.25, -0.5, -1.0)
+#: the collapse state of section 6: simulated seconds of deposition from the placement
+COLLAPSE_TIME = 0.035
 
 
-def pack_command(n: int, dt: float, out: str, *extra: str) -> list:
-    """The real run every benchmark fixture comes from (b = 0.05, mu = 0.36, seed 1)."""
-    return [PY, os.path.join(ROOT, "scripts", "pack.py"), f"n={n}", "b=0.05", "mu=0.36", "seed=1", f"dt={dt}",
-            f"out={out}", "progress_interval=60", *extra]
+class BenchError(SystemExit):
+    pass
 
 
-def packing(n: int, dt: float) -> str:
-    """A settled packing of n disks (b = 0.05, mu = 0.36): the protocol's own
-    deposited state, made once and kept in bench/work/."""
+# ------------------------------------------------------------------ arguments
+
+def positive_ints(text: str, what: str) -> list:
+    try:
+        vals = sorted({int(s) for s in text.split(",") if s.strip()})
+    except ValueError:
+        raise BenchError(f"bench: {what} must be comma-separated positive integers, got {text!r}") from None
+    if not vals or any(v <= 0 for v in vals):
+        raise BenchError(f"bench: {what} must be positive, got {text!r}")
+    return vals
+
+
+def parse_args(argv) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description="rollpack's benchmarks (see the module's docstring)")
+    ap.add_argument("--quick", action="store_true", help=f"sizes {QUICK_SIZES}, fewer steps, report in bench/work/quick/")
+    ap.add_argument("--sizes", default=None, help="comma-separated N of the real runs (default 1000,5000,19186)")
+    ap.add_argument("--throughput-sizes", default=None,
+                    help="comma-separated N of the throughput section, among --sizes (default 5000,19186)")
+    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--cores", type=int, default=2, help="cores of the machine `make paper` is projected on")
+    ap.add_argument("--out", default=None, help="folder of RESULTS.md and results.csv")
+    ap.add_argument("--keep-runs", action="store_true",
+                    help="keep real runs made by another native build (marked in the report)")
+    ap.add_argument("--runs-only", action="store_true", help="make (or keep) the real runs and their states, then stop")
+    a = ap.parse_args(argv)
+    default_sizes = QUICK_SIZES if a.quick else DEFAULT_SIZES
+    a.sizes = positive_ints(a.sizes, "--sizes") if a.sizes else list(default_sizes)
+    if a.throughput_sizes:
+        a.throughput_sizes = positive_ints(a.throughput_sizes, "--throughput-sizes")
+    else:
+        a.throughput_sizes = [n for n in (a.sizes if a.quick else DEFAULT_THROUGHPUT) if n in a.sizes] or a.sizes[-1:]
+    extra = sorted(set(a.throughput_sizes) - set(a.sizes))
+    if extra:
+        raise BenchError(f"bench: --throughput-sizes {extra} are not among --sizes {a.sizes}: "
+                         f"their packings come from those runs")
+    if a.reps < 1:
+        raise BenchError("bench: --reps must be positive")
+    if a.cores < 1:
+        raise BenchError("bench: --cores must be positive")
+    a.full = a.sizes[-1]
+    a.scale = QUICK_SCALE if a.quick else 1.0
+    a.out = a.out or (os.path.join(WORK, "quick") if a.quick else HERE)
+    return a
+
+
+def steps_for(engine: str, n: int, scale: float) -> int:
+    """Timed steps of one measurement: the engine's particle-step budget over n."""
+    return max(MIN_STEPS, int(round(BUDGET[engine] * scale / n)))
+
+
+# ------------------------------------------------------------------ the real runs (fixtures)
+
+def native_version() -> str:
+    from rollpack.engines.native import module
+    return module().__version__
+
+
+def pack_command(n: int, out: str) -> list:
+    return [PY, os.path.join(ROOT, "scripts", "pack.py"), "engine=native", "threads=1", f"n={n}",
+            f"b={convert.B}", f"mu={convert.MU}", f"seed={convert.SEED}", f"dt={convert.DT!r}", f"out={out}",
+            "progress_interval=60"]
+
+
+TIME = "/usr/bin/time"
+
+
+def timed(cmd: list, rss_file: str) -> list:
+    """`cmd` under GNU time, which writes the process's peak RSS [kB] to rss_file. Not the
+    parent's own rusage: Linux carries a process's peak RSS across exec, so a child forked from
+    this (numpy-laden) process would report at least this process's size."""
+    return [TIME, "-f", "%M", "-o", rss_file, *cmd]
+
+
+def read_rss(rss_file: str) -> int | None:
+    try:
+        lines = [ln for ln in open(rss_file).read().split() if ln.isdigit()]
+    except OSError:
+        return None
+    finally:
+        if os.path.exists(rss_file):
+            os.remove(rss_file)
+    return int(lines[-1]) if lines else None
+
+
+def run_matches(summary: dict, n: int) -> list:
+    """The parameters in which a finished run differs from the bench's (empty: it is one of ours)."""
+    want = dict(engine="native", n=n, b=convert.B, mu=convert.MU, seed=convert.SEED, dt=convert.DT)
+    return [k for k, v in want.items() if summary.get(k) != v]
+
+
+def run_record(n: int, keep: bool, current_version: str) -> dict:
+    """The real n-disk run: its summary and the bench's record of how it ran (load averages,
+    peak RSS); made when missing, re-made when another native build made it (unless `keep`)."""
     out = os.path.join(WORK, f"pack-n{n}")
-    if os.path.exists(os.path.join(out, "summary.json")):
-        return out
-    # a full run gives the timing of every phase too (section 3)
-    t0 = time.time()
-    r = subprocess.run(pack_command(n, dt, out), capture_output=True, text=True,
+    rec_path = os.path.join(WORK, f"pack-n{n}.run.json")
+    summary_path = os.path.join(out, "summary.json")
+    if os.path.exists(summary_path):
+        s = json.load(open(summary_path))
+        bad = run_matches(s, n)
+        if bad:
+            raise BenchError(f"bench: {out} holds a run with other parameters ({', '.join(bad)}); "
+                             f"move it away")
+        if s.get("finished") and (keep or s.get("engine_version") == current_version):
+            rec = json.load(open(rec_path)) if os.path.exists(rec_path) else {}
+            return dict(summary=s, run=rec, folder=out, stale=s.get("engine_version") != current_version)
+        old = f"{out}.old-{s.get('engine_version', 'unknown')}"
+        print(f"bench: {out} was made by native {s.get('engine_version')}, not {current_version}: "
+              f"kept as {old}, made again", flush=True)
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(out, old)
+        for stale in (rec_path, os.path.join(WORK, f"pack-n{n}.log")):
+            if os.path.exists(stale):
+                os.remove(stale)
+    os.makedirs(WORK, exist_ok=True)
+    print(f"bench: the real run of {n} disks (native, one thread) -> {out}", flush=True)
+    cmd = pack_command(n, out)
+    load0, t0 = os.getloadavg(), time.time()
+    rss_file = os.path.join(WORK, f"pack-n{n}.rss")
+    with open(os.path.join(WORK, f"pack-n{n}.log"), "a") as log:
+        code = subprocess.call(timed(cmd, rss_file), stdout=log, stderr=subprocess.STDOUT,
+                               env=dict(os.environ, OMP_NUM_THREADS="1"))
+    rss = read_rss(rss_file)
+    rec = dict(n=n, returncode=code, command=" ".join(cmd), load_start=" ".join(f"{v:.2f}" for v in load0),
+               load_end=" ".join(f"{v:.2f}" for v in os.getloadavg()), started=t0, ended=time.time(), maxrss_kb=rss)
+    write_json(rec_path, rec)
+    if code != 0 or not os.path.exists(summary_path):
+        raise BenchError(f"bench: the {n}-disk run failed (exit {code}); see {WORK}/pack-n{n}.log")
+    print(f"bench: {n} disks done in {time.time() - t0:.0f} s", flush=True)
+    s = json.load(open(summary_path))
+    return dict(summary=s, run=rec, folder=out, stale=s.get("engine_version") != current_version)
+
+
+def convert_cmd(*args) -> None:
+    r = subprocess.run([PY, os.path.join(HERE, "convert.py"), *map(str, args)], capture_output=True, text=True,
                        env=dict(os.environ, OMP_NUM_THREADS="1"))
     if r.returncode != 0:
-        raise SystemExit(f"bench: packing n={n} failed:\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
-    print(f"bench: packing n={n} made in {time.time() - t0:.0f} s", flush=True)
-    return out
+        raise BenchError(f"bench: convert.py {' '.join(map(str, args))} failed:\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
 
 
-def partial_run(n: int, minutes: float, dt: float) -> dict:
-    """A real run of n disks (the study's size), stopped after about `minutes` of wall
-    time at one of its own checkpoints: what rollpack itself recorded by then (steps,
-    simulated time, seconds in YADE, in the kr pass and outside YADE). Made once and
-    kept in bench/work/partial-n{n}/partial.json."""
-    out = os.path.join(WORK, f"partial-n{n}")
-    done = os.path.join(out, "partial.json")
-    if os.path.exists(done):
-        return json.load(open(done))
-    folder = RunFolder(out)
-    log_path = os.path.join(WORK, f"partial-n{n}.log")
-    t0 = time.time()
-    with open(log_path, "a") as logf:
-        proc = subprocess.Popen(pack_command(n, dt, out, "checkpoint_interval=300"), stdout=logf,
-                                stderr=subprocess.STDOUT, env=dict(os.environ, OMP_NUM_THREADS="1"))
-        # stop at a checkpoint past the budget, so the record is rollpack's own, whole
-        while proc.poll() is None:
-            time.sleep(10)
-            ck = folder.load_checkpoint()
-            if ck and ck[0].get("wall_seconds", 0.0) >= minutes * 60:
-                break
-        proc.kill()
-        proc.wait()
-    ck = folder.load_checkpoint()
-    if ck is None:
-        raise SystemExit(f"bench: the {n}-disk run left no checkpoint; see {log_path}")
-    st = ck[0]
-    hist = st.get("history", [])
-    rec = dict(n=n, dt=dt, phase=st["phase"], steps=hist[-1]["step"] if hist else 0,
-               simulated_time=hist[-1]["time"] if hist else 0.0, wall_seconds=st["wall_seconds"],
-               seconds_in_engine=st.get("seconds_in_engine", 0.0),
-               seconds_outside_engine=st.get("seconds_outside_engine", 0.0),
-               seconds_in_kr_pass=st.get("kr_pass_saved", 0.0),
-               volume_fraction=hist[-1]["volume_fraction"] if hist else None,
-               coordination_number=hist[-1]["coordination_number"] if hist else None,
-               total_seconds=time.time() - t0)
-    write_json(done, rec)
-    return rec
+def converter_hash() -> str:
+    """What the states are made by: bench/convert.py's text (a change to it makes them again)."""
+    import hashlib
+    return hashlib.sha1(open(os.path.join(HERE, "convert.py"), "rb").read()).hexdigest()[:12]
 
 
-STEP_SCRIPT = r"""
-import sys, time, json, os
-sys.path[:0] = [{scripts!r}, {law!r}]
-import rollpack_law as law
-from rollpack.engine import YadeEngine
-mode, scene, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
-model = law.ContactModel.study(b=0.05, mu=0.36)
-eng = YadeEngine.load(scene, model, dt=1e-6, gravity=9.81, damping=0.2, rolling_mode="exact")
-O = eng.O
-# the same engines for every variant (no servo: the top wall is held still), the law's own rule
-eng.law.mode = mode
-O.engines = eng.law.engines(gravity=(0, -9.81, 0), damping=0.2)
-for w in eng.walls.values():
-    O.bodies[w].state.vel = (0, 0, 0)
-for b in O.bodies:
-    m = b.material
-    if hasattr(m, "alphaKr"):
-        m.alphaKr = 2.0 if mode == "stock" else 0.0
-        m.momentRotationLaw = mode != "none"
-for i in O.interactions.all(True):
-    if hasattr(i.phys, "kr"):
-        i.phys.momentRotationLaw = mode != "none"
-O.run(200, True)
-O.timingEnabled = True
-t0 = time.time()
-O.run(steps, True)
-wall = time.time() - t0
-st = {{e.label or type(e).__name__: e.execTime / 1e9 for e in O.engines}}
-print(json.dumps(dict(mode=mode, steps=steps, wall=wall, contacts=int(O.interactions.countReal()),
-                      n=len(eng.disk_ids), engines=st)))
-"""
+def make_states(n: int, rec: dict, lammps: bool, version: str) -> dict:
+    """The run's final state as each engine's input, in bench/work/states-n<N>/ (made again
+    when the run is not the one they were made from; the native checkpoint per native build,
+    whose checkpoint format may change)."""
+    folder = os.path.join(WORK, f"states-n{n}")
+    s = rec["summary"]
+    ident = dict(run=rec["folder"], engine_version=s.get("engine_version"), steps=s.get("steps"),
+                 wall_clock_seconds=s.get("wall_clock_seconds"), converter=converter_hash())
+    src = os.path.join(folder, "source.json")
+    if not (os.path.exists(src) and json.load(open(src)) == ident):
+        shutil.rmtree(folder, ignore_errors=True)
+    os.makedirs(folder, exist_ok=True)
+    paths = dict(native=os.path.join(folder, f"native-{version}.native.npz"),
+                 **{f"yade_{m}": p for m, p in convert.yade_paths(os.path.join(folder, "yade")).items()},
+                 lammps_data=os.path.join(folder, "lammps.data"), lammps_in=os.path.join(folder, "lammps.in"))
+    # the native checkpoint is made anew by every bench run (seconds): its format and the
+    # adapter's defaults belong to the native engine, which may have changed since
+    print(f"bench: states of {n} disks -> {folder}", flush=True)
+    for old in glob.glob(os.path.join(folder, "native-*.native.npz")):
+        os.remove(old)
+    convert_cmd("native", rec["folder"], paths["native"])
+    if not all(os.path.exists(paths[f"yade_{m}"]) for m in convert.YADE_MODES):
+        convert_cmd("yade", rec["folder"], os.path.join(folder, "yade"))
+    if lammps:
+        convert.write_lammps(convert.read_state(rec["folder"]), paths["lammps_data"], paths["lammps_in"])
+    write_json(src, ident)
+    return paths
 
 
-def _code(script: str) -> str:
-    """A benchmark script with rollpack's module folders filled in."""
-    return script.format(scripts=os.path.join(ROOT, "scripts"), law=os.path.join(ROOT, "yade-law"))
+def make_collapse(n: int, version: str) -> dict:
+    """Disks landing and piling up (section 6): the native engine run from the placement for
+    COLLAPSE_TIME, then a native checkpoint per neighbour skin and a YADE scene per Verlet distance."""
+    folder = os.path.join(WORK, f"collapse-n{n}")
+    state = os.path.join(folder, "state")
+    src = os.path.join(folder, "source.json")
+    if not (os.path.exists(src) and json.load(open(src)) == dict(converter=converter_hash())):
+        shutil.rmtree(folder, ignore_errors=True)
+    os.makedirs(folder, exist_ok=True)
+    write_json(src, dict(converter=converter_hash()))
+    if not os.path.exists(os.path.join(state, "walls.csv")):
+        convert_cmd("collapse", n, state, COLLAPSE_TIME)
+    paths = {}
+    for old in glob.glob(os.path.join(folder, "native-*.native.npz")):
+        os.remove(old)
+    for v in SKINS:
+        paths[f"native_{-v:g}"] = os.path.join(folder, f"native-{version}-skin{-v:g}.native.npz")
+        convert_cmd("native", state, paths[f"native_{-v:g}"], v)  # anew every time, as in make_states
+        prefix = os.path.join(folder, f"yade-verlet{-v:g}")
+        paths[f"yade_{-v:g}"] = convert.yade_paths(prefix)["exact"]
+        if not os.path.exists(paths[f"yade_{-v:g}"]):
+            convert_cmd("yade", state, prefix, v, "exact")
+    return paths
 
 
-def step_rate(mode: str, scene: str, steps: int, threads: int = 1) -> dict:
-    code = _code(STEP_SCRIPT)
-    r = subprocess.run([PY, "-c", code, mode, scene, str(steps)], capture_output=True, text=True,
-                       env=dict(os.environ, OMP_NUM_THREADS=str(threads)))
-    if r.returncode != 0:
-        raise SystemExit(f"bench: {mode} failed: {r.stderr[-2000:]}")
-    return json.loads(r.stdout.strip().splitlines()[-1])
+# ------------------------------------------------------------------ measurements (each in its own process)
+
+def _start(cmd: list, threads: int = 1, cwd: str = WORK):
+    """Start `cmd` under GNU time (its peak RSS); returns what _finish needs."""
+    out = tempfile.TemporaryFile(mode="w+")
+    fd, rss_file = tempfile.mkstemp(prefix="rss.", suffix=".tmp", dir=WORK)
+    os.close(fd)
+    proc = subprocess.Popen(timed(cmd, rss_file), stdout=out, stderr=subprocess.STDOUT, cwd=cwd,
+                            env=dict(os.environ, OMP_NUM_THREADS=str(threads)))
+    return proc, out, rss_file
 
 
-PASS_SCRIPT = r"""
-import sys, json, time, statistics
-sys.path[:0] = [{scripts!r}, {law!r}]
-import rollpack_law as law
-from rollpack.engine import YadeEngine
-scene, reps = sys.argv[1], int(sys.argv[2])
-eng = YadeEngine.load(scene, law.ContactModel.study(b=0.05, mu=0.36), dt=1e-6, gravity=9.81, damping=0.2)
-O = eng.O
-O.run(10, True)
-it = O.iter - 5
-
-def loop():  # the first implementation: a for loop over the container
-    fresh = []
-    for i in O.interactions:
-        if i.iterMadeReal > it:
-            fresh.append(i)
-    return fresh
-
-def comprehension():  # the current one (rollpack_law.DiskLaw.assign_rolling_stiffness)
-    return [i for i in O.interactions.all(True) if i.iterMadeReal > it]
-
-out = {{"loop": [], "comprehension": []}}
-for _ in range(reps):
-    for name, f in (("loop", loop), ("comprehension", comprehension)):
-        t0 = time.perf_counter()
-        for _ in range(50):
-            f()
-        out[name].append((time.perf_counter() - t0) / 50)
-print(json.dumps({{k: statistics.median(v) for k, v in out.items()}} | dict(contacts=int(O.interactions.countReal()))))
-"""
-
-VERLET_SCRIPT = r"""
-import sys, json, time
-sys.path[:0] = [{scripts!r}, {law!r}]
-import rollpack_law as law
-from rollpack.engine import YadeEngine
-from rollpack.params import box_size
-from rollpack.placement import place_disks
-n, verlet, steps = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
-w, h = box_size(n)
-x, y, r = place_disks(n, w, h, 0.474e-3, 1.423e-3, seed=1)
-eng = YadeEngine(law.ContactModel.study(b=0.05, mu=0.36), dt=1e-6, gravity=9.81, damping=0.2, verlet_dist=verlet)
-eng.add_disks(x, y, r)
-for name, pos in (("bottom", 0.0), ("left", 0.0), ("right", w)):
-    eng.add_wall(name, pos)
-eng.start()
-eng.run(70000)  # into the collapse: disks land and pile up
-t0 = time.time()
-eng.run(steps)
-print(json.dumps(dict(verlet=verlet, rate=steps / (time.time() - t0), contacts=int(eng.O.interactions.countReal()))))
-"""
+def _finish(started, what: str) -> tuple:
+    """Wait for a started command: (its output, its peak RSS [kB])."""
+    proc, out, rss_file = started
+    code = proc.wait()
+    out.seek(0)
+    text = out.read()
+    out.close()
+    rss = read_rss(rss_file)
+    if code != 0:
+        raise BenchError(f"bench: {what} failed (exit {code}):\n{text[-3000:]}")
+    return text, rss
 
 
-def run_json(script: str, *args) -> dict:
-    code = _code(script)
-    r = subprocess.run([PY, "-c", code, *map(str, args)], capture_output=True, text=True,
-                       env=dict(os.environ, OMP_NUM_THREADS="1"))
-    if r.returncode != 0:
-        raise SystemExit(f"bench: {r.stderr[-2000:]}")
-    return json.loads(r.stdout.strip().splitlines()[-1])
+def worker_cmd(spec: dict) -> list:
+    return [PY, os.path.join(HERE, "worker.py"), json.dumps(spec)]
 
 
-def two_jobs_rate(scene: str, steps: int) -> float:
-    """Aggregate steps/s of two one-thread jobs running at once on the same packing."""
-    code = _code(STEP_SCRIPT)
-    env = dict(os.environ, OMP_NUM_THREADS="1")
-    procs = [subprocess.Popen([PY, "-c", code, "exact", scene, str(steps)], stdout=subprocess.PIPE, text=True,
-                              env=env) for _ in range(2)]
-    outs = [json.loads(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
-    return sum(o["steps"] / o["wall"] for o in outs)
+def measure(spec: dict) -> dict:
+    """One worker run (bench/worker.py): its JSON, with the process's peak RSS."""
+    text, rss = _finish(_start(worker_cmd(spec), spec.get("options", {}).get("threads", 1)), f"worker {spec}")
+    res = json.loads(text.strip().splitlines()[-1])
+    res["peak_rss_kb"] = rss
+    res["threads"] = spec.get("options", {}).get("threads", 1)
+    return res
 
 
-def machine() -> str:
-    load = os.getloadavg()
-    return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average "
-            f"{load[0]:.2f} at start; Python {platform.python_version()}, YADE 2023.02a, one thread per job "
-            f"unless said")
+def measure_together(specs: list) -> list:
+    """Worker runs started at once, each its own one-thread process; their results."""
+    started = [(_start(worker_cmd(s), s.get("options", {}).get("threads", 1)), s) for s in specs]
+    results = []
+    for st, s in started:
+        text, rss = _finish(st, f"worker {s}")
+        res = json.loads(text.strip().splitlines()[-1])
+        res.update(peak_rss_kb=rss, threads=s.get("options", {}).get("threads", 1))
+        results.append(res)
+    return results
 
 
-def last_scene(folder: str) -> str:
-    """The scene of a run folder's last complete checkpoint."""
-    ck = RunFolder(folder).load_checkpoint()
-    if ck is None:
-        raise SystemExit(f"bench: {folder} has no complete checkpoint")
-    return ck[1]
+def lammps_available() -> bool:
+    return shutil.which(LMP) is not None
 
 
-def law_rates(scene: str, steps: int, reps: int) -> tuple:
-    """Steps/s of the three laws on one packing, alternated, medians of reps."""
-    res = {m: [] for m in ("exact", "stock", "none")}
+def parse_lammps(text: str) -> dict:
+    """Steps, loop time, atoms and particle contacts of the last run in LAMMPS' output."""
+    loops = [ln for ln in text.splitlines() if ln.startswith("Loop time of")]
+    if not loops:
+        raise BenchError(f"bench: no 'Loop time' in LAMMPS' output:\n{text[-2000:]}")
+    w = loops[-1].split()
+    wall, steps, atoms = float(w[3]), int(w[8]), int(w[11])
+    head = text.rfind("Step Atoms c_nc")
+    rows = [ln.split() for ln in text[head:].splitlines()[1:]]
+    rows = [r for r in rows if len(r) == 3 and all(c.replace(".", "").replace("e+", "").isdigit() for c in r)]
+    version = next((ln.strip()[len("LAMMPS ("):].rstrip(")") for ln in text.splitlines()
+                    if ln.startswith("LAMMPS (")), "?")
+    return dict(engine="lammps", version=version, steps=steps, wall=wall, n=atoms,
+                contacts=int(round(float(rows[-1][2]) / 2)) if rows else None, timings={})
+
+
+def measure_lammps(paths: dict, steps: int) -> dict:
+    cmd = [LMP, "-in", os.path.basename(paths["lammps_in"]), "-log", "none", "-var", "warmup", str(WARMUP),
+           "-var", "steps", str(steps)]
+    text, rss = _finish(_start(cmd, 1, cwd=os.path.dirname(paths["lammps_in"])), "LAMMPS")
+    res = parse_lammps(text)
+    res.update(peak_rss_kb=rss, threads=1)
+    return res
+
+
+def alternate(variants: dict, reps: int) -> dict:
+    """Run each variant (name -> callable) once per repetition, in turn: A B C A B C ..."""
+    res = {k: [] for k in variants}
     for _ in range(reps):
-        for m in res:
-            res[m].append(step_rate(m, scene, steps))
-    rate = {m: statistics.median(r["steps"] / r["wall"] for r in v) for m, v in res.items()}
-    share = statistics.median(r["engines"].get("rollingStiffness", 0) / r["wall"] for r in res["exact"])
-    return rate, share, res["exact"][0]["contacts"]
+        for k, f in variants.items():
+            res[k].append(f())
+    return res
+
+
+# ------------------------------------------------------------------ arithmetic
+
+def rate(r: dict) -> float:
+    """Particle-steps per second per core of one measurement."""
+    return r["n"] * r["steps"] / r["wall"] / r.get("threads", 1)
+
+
+def steps_per_s(r: dict) -> float:
+    return r["steps"] / r["wall"]
+
+
+def median_of(results: list, f) -> float:
+    return float(statistics.median(f(r) for r in results))
 
 
 def power_fit(ns, values, n_new):
     """values ~ c * n**p fitted on logs; returns (value at n_new, p)."""
-    p, logc = np.polyfit(np.log(ns), np.log(values), 1)
+    p, logc = np.polyfit(np.log(np.asarray(ns, float)), np.log(np.asarray(values, float)), 1)
     return float(np.exp(logc) * n_new ** p), float(p)
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="n = 500 only, fewer steps")
-    ap.add_argument("--sizes", default=None, help="comma-separated N of the real runs (default 500,1000,5000)")
-    ap.add_argument("--reps", type=int, default=3)
-    ap.add_argument("--full", type=int, default=0, metavar="N",
-                    help="also the study's size: a real N-disk run measured for --partial-minutes, and the "
-                         "law's cost on the state it reached (19186: the study)")
-    ap.add_argument("--partial-minutes", type=float, default=40.0,
-                    help="with --full: the minutes of the real full-size run measured (default 40)")
-    ap.add_argument("--partial-only", action="store_true",
-                    help="with --full: only make (or keep) the full-size partial run, then stop")
-    a = ap.parse_args()
-    if a.partial_only:
-        if not a.full:
-            raise SystemExit("bench: --partial-only needs --full N")
-        print(json.dumps(partial_run(a.full, a.partial_minutes, 1e-6), indent=1))
-        return
-    sizes = sorted(int(s) for s in (a.sizes or ("500" if a.quick else "500,1000,5000")).split(","))
-    if any(n <= 0 for n in sizes) or a.reps < 1:
-        raise SystemExit("bench: sizes and --reps must be positive")
-    steps = 1000 if a.quick else 3000
-    os.makedirs(WORK, exist_ok=True)
-    t_start = time.time()
-    rows, md = [], ["# rollpack benchmarks", "", f"Machine: {machine()}.", "",
-                    f"Command: `/usr/bin/python3 bench/bench.py {' '.join(sys.argv[1:])}`; every ratio is the "
-                    f"median of {a.reps} alternated repetitions on the same packing.", ""]
-    # the real runs first: their packings are the fixtures, their records sections 3 and 4
-    folders = {n: packing(n, 1e-6) for n in sizes}
-    partial = partial_run(a.full, a.partial_minutes, 1e-6) if a.full else None
+def rounds(jobs: int, slots: int) -> int:
+    """Rounds of equal jobs run `slots` at a time."""
+    return math.ceil(jobs / slots)
 
-    md += ["## 1. The law's cost (steps per second on a settled packing)", "",
-           "| N | contacts | (a) exact kr | (b) stock rolling | (c) no moments | (a)/(b) | (b)/(c) | kr pass share of (a) |",
-           "|---|---|---|---|---|---|---|---|"]
-    md_threads, law = [], {}
-    for n in sizes:
-        scene = last_scene(folders[n])
-        n_steps = max(300, int(steps * min(1.0, 1000 / n)))  # a few seconds of each variant
-        rate, share, contacts = law_rates(scene, n_steps, a.reps)
-        law[n] = dict(rate=rate, contacts=contacts)
-        md.append(f"| {n} | {contacts} | {rate['exact']:.0f} | {rate['stock']:.0f} | {rate['none']:.0f} | "
-                  f"{rate['exact'] / rate['stock']:.2f} | {rate['stock'] / rate['none']:.2f} | {share:.0%} |")
-        for m in rate:
-            rows.append(dict(section="law", n=n, variant=m, steps_per_s=rate[m], contacts=contacts))
-        thr = {t: [] for t in (1, 2, "2x1")}
-        for _ in range(a.reps):
-            for t in (1, 2):
-                r = step_rate("exact", scene, n_steps, threads=t)
-                thr[t].append(r["steps"] / r["wall"])
-            thr["2x1"].append(two_jobs_rate(scene, n_steps))
-        j1, j2, jj = (statistics.median(thr[k]) for k in (1, 2, "2x1"))
-        rows += [dict(section="threads", n=n, variant="j1", steps_per_s=j1),
-                 dict(section="threads", n=n, variant="j2", steps_per_s=j2),
-                 dict(section="threads", n=n, variant="two_j1_jobs_total", steps_per_s=jj)]
-        md_threads.append(f"| {n} | {j1:.0f} | {j2:.0f} | {j2 / j1:.2f} | {jj:.0f} | {jj / j2:.2f} |")
-    if a.full:
-        # the study's size: the real full-size run's own state where it was stopped
-        # (mid-deposition, so fewer contacts than settled; section 6 adds their cost back)
-        scene = last_scene(os.path.join(WORK, f"partial-n{a.full}"))
-        rate, share, contacts = law_rates(scene, max(100, steps // 10), a.reps)
-        law[a.full] = dict(rate=rate, contacts=contacts)
-        md.append(f"| {a.full} (the real run's state at t = {partial['simulated_time']:.3f} s, still settling) | "
-                  f"{contacts} | {rate['exact']:.1f} | {rate['stock']:.1f} | {rate['none']:.1f} | "
-                  f"{rate['exact'] / rate['stock']:.2f} | {rate['stock'] / rate['none']:.2f} | {share:.0%} |")
-        for m in rate:
-            rows.append(dict(section="law_full", n=a.full, variant=m, steps_per_s=rate[m], contacts=contacts))
-    md += ["", "(a) is what every rollpack run uses. (a)/(b) is the price of the exact per-contact rolling "
-           "stiffness: without a compiled plugin it is a Python pass over the contacts every step. The "
-           "packings are the real runs' final states (top wall held still); each variant runs the same "
-           "engines on the same state."]
-    md += ["", "## 2. Threads (exact mode)", "",
-           "| N | one job -j1 | one job -j2 | j2/j1 | two -j1 jobs at once (total) | two -j1 jobs / one -j2 job |",
-           "|---|---|---|---|---|---|"]
-    md += md_threads
-    md += ["", "Steps per second. The last column is the sweep question: on a machine's cores, several "
-           "one-thread jobs (what `make sweep` runs) against one job using all of them.", ""]
 
-    md += ["## 3. The scenario's own cost (share of a real run's wall time)", "",
-           "| N | kr pass (exact law) | everything else rollpack adds (samples, steady test, progress, "
-           "checkpoints) | YADE's engines |", "|---|---|---|---|"]
-    recs = [(n, json.load(open(os.path.join(folders[n], "summary.json")))) for n in sizes]
-    if partial:
-        recs.append((f"{a.full} (partial run, {partial['phase']})",
-                     dict(seconds_in_engine=partial["seconds_in_engine"],
-                          seconds_outside_engine=partial["seconds_outside_engine"],
-                          seconds_in_kr_pass=partial["seconds_in_kr_pass"])))
-    for n, s in recs:
-        if "seconds_in_engine" not in s:
-            md.append(f"| {n} | not recorded (packing made before rollpack recorded it) | | |")
+def fmt_rate(v: float) -> str:
+    """Particle-steps per second in millions, three significant figures."""
+    return f"{v / 1e6:.3g}"
+
+
+def paper_rows(path: str = PAPER_TABLE) -> list:
+    from rollpack import table
+    return [r.values() for r in table.read(path).rows]
+
+
+# ------------------------------------------------------------------ sections (from measurements to tables)
+
+def section_throughput(tp: dict) -> tuple:
+    """tp: {n: {variant: [results]}} -> (markdown lines, csv rows)."""
+    md = ["## 1. Throughput: particle-steps per second per core (millions), settled packings", "",
+          "| N | native, 1 thread | YADE exact kr | YADE stock rolling | LAMMPS granular | native / YADE exact "
+          "| native / YADE stock | native / LAMMPS | contacts after the timed steps (native / YADE exact / LAMMPS) |",
+          "|---|---|---|---|---|---|---|---|---|"]
+    rows = []
+    for n in sorted(tp):
+        v = tp[n]
+        med = {k: median_of(v[k], rate) for k in v if v[k]}
+        for k, x in med.items():
+            rows.append(dict(section="throughput", n=n, variant=k, particle_steps_per_s_per_core=x,
+                             steps_per_s=median_of(v[k], steps_per_s), contacts=v[k][-1].get("contacts"),
+                             steps=v[k][-1]["steps"]))
+
+        def cell(k):
+            return fmt_rate(med[k]) if k in med else "not measured"
+
+        def ratio(a, b):
+            if a in med and b in med:
+                rows.append(dict(section="throughput_ratio", n=n, variant=f"{a}/{b}", value=med[a] / med[b]))
+                return f"{med[a] / med[b]:.1f}"
+            return "-"
+
+        contacts = " / ".join(str(v[k][-1].get("contacts")) if v.get(k) else "-" for k in ("native", "yade_exact", "lammps"))
+        md.append(f"| {n} | {cell('native')} | {cell('yade_exact')} | {cell('yade_stock')} | {cell('lammps')} | "
+                  f"{ratio('native', 'yade_exact')} | {ratio('native', 'yade_stock')} | {ratio('native', 'lammps')} | "
+                  f"{contacts} |")
+    md += ["", "Each cell is the median of the repetitions; the variants alternate on the same state (the real "
+           "native run's exported final state, loaded into each engine by bench/convert.py; the top wall held "
+           "still, no servo). YADE exact is the study's law in YADE (what `engine=yade` runs); YADE stock is "
+           "YADE's alphaKr-based rolling stiffness, not the study's law, with no Python pass. LAMMPS (Debian's "
+           "`lmp`, serial) steps the nearest law pair_style granular has: hooke normal, linear_history "
+           "tangential, rolling sds with k_roll = 16 b^2 kn (rollpack's kr for equal disks) and no threshold, "
+           "frictionless fix wall/gran walls, dimension 2, fix nve/sphere disc, fix enforce2d; LAMMPS has no "
+           "local damping, so its contacts are damped instead (0.2 of critical for the mean disk). The contacts re-form from the overlaps in the first step with their "
+           "springs at zero, so each packing relaxes a little while it is timed (last column).", ""]
+    return md, rows
+
+
+def section_yade_law(tp: dict) -> tuple:
+    md = ["## 2. YADE's law cost (steps per second; the reference engine's own variants)", "",
+          "| N | exact kr | stock rolling | no moments | exact / stock | stock / no moments | kr pass share of exact |",
+          "|---|---|---|---|---|---|---|"]
+    rows = []
+    for n in sorted(tp):
+        v = tp[n]
+        if not all(v.get(k) for k in ("yade_exact", "yade_stock", "yade_none")):
             continue
-        total = s["seconds_in_engine"] + s["seconds_outside_engine"]
-        kr, rest = s["seconds_in_kr_pass"] / total, s["seconds_outside_engine"] / total
-        md.append(f"| {n} | {kr:.1%} | {rest:.1%} | {1 - kr - rest:.1%} |")
-        rows.append(dict(section="scenario", n=str(n).split()[0], variant="kr_pass_share", value=kr))
-        rows.append(dict(section="scenario", n=str(n).split()[0], variant="other_share", value=rest))
-    md += ["", "Target for all of it together: under 3 %. What rollpack adds around YADE (the first column "
-           "aside) meets it; the kr pass cannot while it is Python run every step (see section 5).", ""]
+        s = {k: median_of(v[k], steps_per_s) for k in ("yade_exact", "yade_stock", "yade_none")}
+        share = median_of(v["yade_exact"], lambda r: r["timings"].get("kr_pass", 0.0) / r["wall"])
+        md.append(f"| {n} | {s['yade_exact']:.1f} | {s['yade_stock']:.1f} | {s['yade_none']:.1f} | "
+                  f"{s['yade_exact'] / s['yade_stock']:.2f} | {s['yade_stock'] / s['yade_none']:.2f} | {share:.0%} |")
+        rows.append(dict(section="yade_law", n=n, variant="kr_pass_share", value=share))
+    md += ["", "The exact kr costs YADE a Python pass over the contacts every step (Debian's YADE ships no headers, "
+           "so no compiled plugin); the native engine computes the same kr in C++.", ""]
+    return md, rows
 
-    md += ["## 4. Time to result (real runs at dt = 1e-6 s; the study's dt = 5e-7 s doubles every step count)",
-           "", "| N | phase | steps | simulated s | wall s |", "|---|---|---|---|---|"]
-    phase_times = {}
-    for n, s in recs[:len(sizes)]:
-        for ph, v in s["phases"].items():
-            md.append(f"| {n} | {ph} | {v['steps']} | {v['time']:.3f} | |")
-            phase_times.setdefault(ph, []).append(v["time"])
-        md.append(f"| {n} | **total** | {s['steps']} | {s['simulated_time']:.3f} | {s['wall_clock_seconds']:.0f} |")
-        rows.append(dict(section="time", n=n, variant="total", steps=s["steps"], wall=s["wall_clock_seconds"],
-                         simulated_time=s["simulated_time"]))
-    if partial:
-        md.append(f"| {a.full} | partial: stopped in {partial['phase']} at ν = {partial['volume_fraction']:.3f}, "
-                  f"Z = {partial['coordination_number']:.2f} | {partial['steps']} | "
-                  f"{partial['simulated_time']:.3f} | {partial['wall_seconds']:.0f} |")
-        rows.append(dict(section="time", n=a.full, variant="partial", steps=partial["steps"],
-                         wall=partial["wall_seconds"], simulated_time=partial["simulated_time"]))
+
+def section_threads(th: dict, n: int) -> tuple:
+    """th: {"j1": [..], "j2": [..], "two_j1": [[r, r], ...]} at n disks."""
+    j1, j2 = median_of(th["j1"], steps_per_s), median_of(th["j2"], steps_per_s)
+    per_job = float(statistics.median(statistics.mean(steps_per_s(r) for r in pair) for pair in th["two_j1"]))
+    slowdown = j1 / per_job
+    md = [f"## 3. Threads (native engine, {n} disks; steps per second)", "",
+          "| one job, 1 thread | one job, 2 threads | 2 threads / 1 | two 1-thread jobs at once: each | "
+          "together | each / alone |", "|---|---|---|---|---|---|",
+          f"| {j1:.0f} | {j2:.0f} | {j2 / j1:.2f} | {per_job:.0f} | {2 * per_job:.0f} | {per_job / j1:.2f} |", "",
+          "A fixed thread count gives the same result whatever it is. The last columns are `make paper`'s "
+          "question: on 2 cores it runs two one-thread jobs at once; each runs at that share of a lone job's rate "
+          "(memory bandwidth and the shared cache), which section 5 applies to the full study.", ""]
+    rows = [dict(section="threads", n=n, variant="j1", steps_per_s=j1),
+            dict(section="threads", n=n, variant="j2", steps_per_s=j2),
+            dict(section="threads", n=n, variant="j2/j1", value=j2 / j1),
+            dict(section="threads", n=n, variant="two_j1_jobs_each", steps_per_s=per_job),
+            dict(section="threads", n=n, variant="alone/each_of_two", value=slowdown)]
+    return md, rows, slowdown
+
+
+def section_memory(tp: dict, th: dict | None, recs: dict, full: int) -> tuple:
+    """Peak RSS [MB] of every measured process, by size: the throughput runs (tp), the two-thread
+    native run at the largest size (th) and the real protocol runs (recs)."""
+    sizes = sorted(set(tp) | {full})
+    md = ["## 4. Memory: peak resident set size (MB)", "",
+          "| process | " + " | ".join(f"N = {n}" for n in sizes) + " |", "|---|" + "---|" * len(sizes)]
+    rows = []
+
+    def line(label, key, per_size):
+        cells = []
+        for n in sizes:
+            res = [r for r in per_size.get(n, []) if r.get("peak_rss_kb")]
+            if not res:
+                cells.append("-")
+                continue
+            kb = median_of(res, lambda r: r["peak_rss_kb"])
+            cells.append(f"{kb / 1024:.0f}")
+            rows.append(dict(section="memory", n=n, variant=key, peak_rss_kb=kb))
+        if any(c != "-" for c in cells):
+            md.append(f"| {label} | " + " | ".join(cells) + " |")
+
+    for k, label in THROUGHPUT.items():
+        line(f"{label} (loaded state, stepped)", k, {n: tp[n].get(k, []) for n in tp})
+    if th:
+        line("native, 2 threads (loaded state, stepped)", "native_j2", {full: th["j2"]})
+    line("the real protocol run (scripts/pack.py, native, 1 thread)", "native_protocol_run",
+         {n: [dict(peak_rss_kb=(recs[n].get("run") or {}).get("maxrss_kb"))] for n in recs})
+    md += ["", "Peak RSS of each whole process (Python and numpy, or LAMMPS and MPI, the engine and the state), "
+           "by GNU time; median of the repetitions.", ""]
+    return md, rows
+
+
+def section_time(recs: dict, full: int, slowdown: float | None, cores: int, paper: list) -> tuple:
+    """recs: {n: run record}; paper: the paper table's rows (parameter dicts)."""
+    md = ["## 5. Time to result: real runs of the protocol (native engine, one thread, dt = 5e-7 s)", "",
+          "| N | native build | steps | simulated s | wall s | steps/s | particle-steps/s | outside the engine "
+          "| load average at start → end |", "|---|---|---|---|---|---|---|---|---|"]
+    rows = []
+    for n in sorted(recs):
+        s, r = recs[n]["summary"], recs[n].get("run") or {}
+        wall = s["wall_clock_seconds"]
+        inside, outside = s.get("seconds_in_engine"), s.get("seconds_outside_engine")
+        share = f"{outside / (inside + outside):.1%}" if inside else "not recorded"
+        build = s.get("engine_version", "?") + (" (not the current build)" if recs[n].get("stale") else "")
+        load = f"{r.get('load_start', '?').split()[0]} → {r.get('load_end', '?').split()[0]}" if r else "not recorded"
+        md.append(f"| {n} | {build} | {s['steps']} | {s['simulated_time']:.3f} | {wall:.0f} | {s['steps'] / wall:.0f} | "
+                  f"{fmt_rate(n * s['steps'] / wall)} M | {share} | {load} |")
+        rows.append(dict(section="time", n=n, variant="total", steps=s["steps"], wall=wall,
+                         simulated_time=s["simulated_time"],
+                         value=(outside / (inside + outside)) if inside else None))
+    md += ["", "| N | phase | steps | simulated s | converged |", "|---|---|---|---|---|"]
+    for n in sorted(recs):
+        for ph, v in recs[n]["summary"]["phases"].items():
+            md.append(f"| {n} | {ph} | {v['steps']} | {v['time']:.3f} | {'yes' if v['converged'] else 'NO'} |")
+            rows.append(dict(section="phase", n=n, variant=ph, steps=v["steps"], simulated_time=v["time"]))
     md.append("")
+    small = [n for n in sorted(recs) if n != full]
+    t_full = recs[full]["summary"]["wall_clock_seconds"]
+    if len(small) >= 2:
+        pred, p = power_fit(small, [recs[n]["summary"]["wall_clock_seconds"] for n in small], full)
+        md += [f"Wall time fitted as c·N^p on the runs of {', '.join(map(str, small))} disks: p = {p:.2f}, which "
+               f"predicts {pred:.0f} s at N = {full}; measured: {t_full:.0f} s ({t_full / pred:.2f}x the fit).", ""]
+        rows.append(dict(section="time_fit", n=full, variant="wall_exponent", value=p))
+        rows.append(dict(section="time_fit", n=full, variant="wall_predicted", wall=pred))
+    # make paper: the paper table's runs, `cores` one-thread jobs at a time
+    jobs = len(paper)
+    sizes = sorted({int(r.get("n", 0)) for r in paper})
+    per_job = t_full * (slowdown or 1.0)
+    k = rounds(jobs, cores)
+    total_h = k * per_job / 3600
+    md += [f"**`make paper`** ({os.path.relpath(PAPER_TABLE, ROOT)}: {jobs} runs of {', '.join(map(str, sizes))} disks)"
+           f", from the measured {full}-disk run ({t_full / 3600:.2f} h alone on one core"
+           + (f", {per_job / 3600:.2f} h with another job beside it: section 3's {slowdown:.2f}x)" if slowdown else ")")
+           + f": {cores} one-thread jobs at a time, {k} rounds, **{total_h:.1f} h** ({total_h / 24:.2f} days); "
+           f"{jobs * t_full / 3600:.1f} core-hours of runs alone.", ""]
+    if sizes != [full]:
+        md += [f"(The paper's runs have {', '.join(map(str, sizes))} disks, this bench's largest run {full}: "
+               f"the projection is of the paper's number of runs at this size.)", ""]
+    md += ["Measured, not projected: the single full-size run above. Projected: the paper, which assumes every row "
+           "takes as long as this one (b = 0.05, mu = 0.36); rows with other b and mu settle in other times "
+           "(the phases' steps above are this row's).", ""]
+    rows.append(dict(section="paper", n=full, variant="hours", value=total_h))
+    rows.append(dict(section="paper", n=full, variant="rounds", value=k))
+    rows.append(dict(section="paper", n=full, variant="core_hours", value=jobs * t_full / 3600))
+    return md, rows
 
-    md += ["## 5. Faster, same physics: each change against what it replaced", ""]
-    n0 = sizes[0]
-    ps = run_json(PASS_SCRIPT, last_scene(folders[n0]), a.reps)
-    md += [f"* **The kr pass** (n={n0}, {ps['contacts']} contacts): a list comprehension over "
-           f"`O.interactions.all(True)` takes {ps['comprehension'] * 1e6:.0f} us against {ps['loop'] * 1e6:.0f} us "
-           f"for the first version's for loop over `O.interactions`: {ps['loop'] / ps['comprehension']:.2f}x "
-           f"faster (the same contacts found, so the same physics)."]
-    rows.append(dict(section="faster", n=n0, variant="kr_pass_loop_over_comprehension",
-                     value=ps["loop"] / ps["comprehension"]))
-    vd = {v: [] for v in (-0.25, -0.5, -1.0)}
-    for _ in range(a.reps):
-        for v in vd:
-            vd[v].append(run_json(VERLET_SCRIPT, n0, v, steps)["rate"])
-    vr = {v: statistics.median(x) for v, x in vd.items()}
-    md += [f"* **Collider Verlet distance** (n={n0}, disks landing and piling up; steps/s): "
-           + ", ".join(f"{-v:g} r_min: {vr[v]:.0f}" for v in vr)
-           + f". rollpack keeps 0.5 r_min ({vr[-0.5] / vr[-0.25]:.2f}x the rate at 0.25, "
-             f"{vr[-0.5] / vr[-1.0]:.2f}x the rate at 1.0)."]
-    for v in vr:
-        rows.append(dict(section="faster", n=n0, variant=f"verlet_{-v:g}rmin", steps_per_s=vr[v]))
-    md += ["* **The steady test, history and progress** already take under 1 % of a run (section 3): "
-           "nothing to gain there.",
-           "* **The kr pass must run every step to stay exact**: a contact's first moment acts at θ_r = 0, "
-           "its second already uses kr, so running the pass every k > 1 steps would give new contacts "
-           "k − 1 steps of a wrong moment. It stays every step; a compiled Ip2 functor is the way past it.", ""]
 
-    if a.full:
-        big = [n for n in sizes if n >= 1000] or sizes
-        sim, exps = {}, {}
-        for ph, ts in phase_times.items():
-            if len(big) >= 2:
-                sim[ph], exps[ph] = power_fit(big, [ts[sizes.index(n)] for n in big], a.full)
-            else:  # one size: the fall time through the box, sqrt(H) ~ N**(1/4)
-                sim[ph], exps[ph] = ts[-1] * (a.full / sizes[-1]) ** 0.25, 0.25
-        sim_total = sum(sim.values())
-        steps_full = sim_total / 5e-7
-        ref = law[sizes[-1]]
-        per_contact = (1 / ref["rate"]["exact"] - 1 / ref["rate"]["none"]) / ref["contacts"]
-        settled_contacts = ref["contacts"] / sizes[-1] * a.full
-        missing = max(0.0, settled_contacts - law[a.full]["contacts"])
-        rate_full = 1 / (1 / law[a.full]["rate"]["exact"] + missing * per_contact)
-        outside = partial["seconds_outside_engine"] / (partial["seconds_in_engine"] + partial["seconds_outside_engine"])
-        partial_rate = partial["steps"] / partial["seconds_in_engine"]
-        per_run_h = steps_full / rate_full / (1 - outside) / 3600
-        md += ["## 6. The full study, projected from measured parts", "",
-               f"One run of {a.full} disks at the study's dt = 5e-7 s. Simulated time per phase, fitted as "
-               f"c·N^p on the real runs of {', '.join(map(str, big))} disks and taken to N = {a.full}:", "",
-               "| phase | p | simulated s at N = %d |" % a.full, "|---|---|---|"]
-        md += [f"| {ph} | {exps[ph]:.2f} | {sim[ph]:.3f} |" for ph in sim]
-        md += ["", f"Total {sim_total:.3f} s simulated = {steps_full:.3g} steps. The {a.full}-disk state of "
-               f"section 1 steps at {law[a.full]['rate']['exact']:.1f} steps/s with the exact law and "
-               f"{law[a.full]['contacts']} contacts; settled, it will have about {settled_contacts:.0f} "
-               f"(n={sizes[-1]}'s {ref['contacts'] / sizes[-1]:.2f} per disk), each costing "
-               f"{per_contact * 1e6:.2f} us per step (n={sizes[-1]}: exact against no moments), which "
-               f"gives {rate_full:.1f} steps/s settled. The real "
-               f"{a.full}-disk run, measured for {partial['wall_seconds'] / 60:.0f} min of its deposition, "
-               f"stepped at {partial_rate:.1f} steps/s while its disks were still falling and spent "
-               f"{outside:.1%} of its time outside YADE. At the settled rate plus that share: "
-               f"**{per_run_h:.1f} h per run on one core**.", "",
-               f"* 21 runs on 2 cores (one-thread jobs, `make paper`): 11 rounds x {per_run_h:.1f} h = "
-               f"{11 * per_run_h:.0f} h ({11 * per_run_h / 24:.1f} days);",
-               f"* 21 runs on a 64-core cluster (`make sweep-slurm`, one task per row): one round, "
-               f"{per_run_h:.1f} h;",
-               f"* in core-hours: {21 * per_run_h:.0f}.", ""]
-        rows.append(dict(section="projection", n=a.full, variant="hours_per_run", value=per_run_h))
-        rows.append(dict(section="projection", n=a.full, variant="steps_per_run", value=steps_full))
-    md.append(f"The benchmark took {(time.time() - t_start) / 60:.0f} min (runs already in bench/work/ "
-              f"are reused, new ones kept there).")
-    atomic_write_text(os.path.join(HERE, "RESULTS.md"), "\n".join(md) + "\n")
+def section_faster(kr: dict | None, skins: dict | None, n: int) -> tuple:
+    md = ["## 6. Faster, same physics: each choice against its alternatives", ""]
+    rows = []
+    if kr:
+        md.append(f"* **YADE's kr pass** (n={n}, {kr['contacts']} contacts): a list comprehension over "
+                  f"`O.interactions.all(True)` (the current pass) takes {kr['comprehension'] * 1e6:.0f} us against "
+                  f"{kr['loop'] * 1e6:.0f} us for the first version's for loop over `O.interactions`: "
+                  f"{kr['loop'] / kr['comprehension']:.2f}x faster (the same contacts found, so the same physics).")
+        rows.append(dict(section="faster", n=n, variant="kr_pass_loop/comprehension", value=kr["loop"] / kr["comprehension"]))
+    if skins:
+        for eng, name, label in (("yade", "collider Verlet distance", "YADE"), ("native", "neighbour skin", "native")):
+            med = {v: median_of(skins[f"{eng}_{-v:g}"], steps_per_s) for v in SKINS if skins.get(f"{eng}_{-v:g}")}
+            if not med:
+                continue
+            md.append(f"* **{label}: {name}** (n={n}, disks landing and piling up; steps/s): "
+                      + ", ".join(f"{-v:g} r_min: {med[v]:.0f}" for v in med)
+                      + f". rollpack keeps 0.5 r_min ({med[-0.5] / med[-0.25]:.2f}x the rate at 0.25, "
+                        f"{med[-0.5] / med[-1.0]:.2f}x the rate at 1).")
+            for v in med:
+                rows.append(dict(section="faster", n=n, variant=f"{eng}_skin_{-v:g}rmin", steps_per_s=med[v]))
+    md.append("")
+    return md, rows
+
+
+def machine(versions: dict) -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        cpu = next(ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    load = os.getloadavg()
+    return (f"{cpu}, {os.cpu_count()} cores, load average {load[0]:.2f} at start; Python "
+            f"{platform.python_version()}; " + ", ".join(f"{k} {v}" for k, v in versions.items()))
+
+
+def write_report(out: str, md: list, rows: list) -> None:
+    os.makedirs(out, exist_ok=True)
+    atomic_write_text(os.path.join(out, "RESULTS.md"), "\n".join(md) + "\n")
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=sorted({k for r in rows for k in r}))
     w.writeheader()
     w.writerows(rows)
-    atomic_write_text(os.path.join(HERE, "results.csv"), buf.getvalue())
+    atomic_write_text(os.path.join(out, "results.csv"), buf.getvalue())
+
+
+# ------------------------------------------------------------------ the whole bench
+
+def main(argv=None) -> int:
+    a = parse_args(sys.argv[1:] if argv is None else argv)
+    if not os.access(TIME, os.X_OK):
+        raise BenchError(f"bench: {TIME} (GNU time, for peak RSS) is missing: apt-get install time (make bench does it)")
+    t_start = time.time()
+    load_start = os.getloadavg()[0]
+    version = native_version()
+    # the real runs first (one at a time, nothing else of ours running): fixtures and section 5
+    recs = {n: run_record(n, a.keep_runs, version) for n in a.sizes}
+    have_lammps = lammps_available()
+    states = {n: make_states(n, recs[n], have_lammps, version)
+              for n in sorted(set(a.throughput_sizes) | {a.sizes[0], a.full})}
+    collapse = make_collapse(a.sizes[0], version)
+    if a.runs_only:
+        print(f"bench: runs and states ready in {WORK}", flush=True)
+        return 0
+
+    def spec(engine, path, steps, **options):
+        return dict(engine=engine, path=path, steps=steps, warmup=WARMUP, options=options)
+
+    # 1 and 2: throughput and YADE's law cost, the variants alternated on each packing
+    tp = {}
+    for n in a.throughput_sizes:
+        p = states[n]
+        ny, nn = steps_for("yade", n, a.scale), steps_for("native", n, a.scale)
+        variants = {"native": lambda p=p, nn=nn: measure(spec("native", p["native"], nn, threads=1))}
+        for m in convert.YADE_MODES:
+            variants[f"yade_{m}"] = lambda p=p, m=m, ny=ny: measure(spec("yade", p[f"yade_{m}"], ny, rolling_mode=m))
+        if have_lammps:
+            nl = steps_for("lammps", n, a.scale)
+            variants["lammps"] = lambda p=p, nl=nl: measure_lammps(p, nl)
+        print(f"bench: throughput at {n} disks", flush=True)
+        tp[n] = alternate(variants, a.reps)
+
+    # 3: threads at the largest size (its native state: made for section 1 or now)
+    full = a.full
+    pf = states[full]
+    nf = steps_for("native", full, a.scale)
+    print(f"bench: threads at {full} disks", flush=True)
+    th = alternate({"j1": lambda: measure(spec("native", pf["native"], nf, threads=1)),
+                    "j2": lambda: measure(spec("native", pf["native"], nf, threads=2)),
+                    "two_j1": lambda: measure_together([spec("native", pf["native"], nf, threads=1)] * 2)}, a.reps)
+
+    # 6: YADE's kr pass against its first version; skins on the collapse
+    n0 = a.sizes[0]
+    print(f"bench: faster, same physics at {n0} disks", flush=True)
+    kr = measure(dict(engine="yade", path=states[n0]["yade_exact"], what="kr_pass", reps=a.reps,
+                      options=dict(rolling_mode="exact")))
+    skin_variants = {}
+    for v in SKINS:
+        skin_variants[f"yade_{-v:g}"] = lambda v=v: measure(spec("yade", collapse[f"yade_{-v:g}"],
+                                                                 steps_for("yade", n0, a.scale), rolling_mode="exact"))
+        skin_variants[f"native_{-v:g}"] = lambda v=v: measure(spec("native", collapse[f"native_{-v:g}"],
+                                                                   steps_for("native", n0, a.scale), threads=1))
+    skins = alternate(skin_variants, a.reps)
+
+    versions = {"native": version, "YADE": next((r[0]["version"] for k, r in tp.get(full, {}).items()
+                                                 if k.startswith("yade") and r), "2023.02a")}
+    if have_lammps and tp:
+        versions["LAMMPS"] = next(iter(tp.values()))["lammps"][0]["version"]
+    md, rows = assemble(a, recs, tp, th, kr, skins, versions, load_start, have_lammps)
+    md.append(f"The benchmark took {(time.time() - t_start) / 60:.0f} min (real runs already in bench/work/ are "
+              f"reused, new ones kept there).")
+    write_report(a.out, md, rows)
     print("\n".join(md))
+    return 0
+
+
+def assemble(a, recs, tp, th, kr, skins, versions, load_start, have_lammps) -> tuple:
+    """Every section from the measurements: the report's lines and the csv's rows."""
+    cmd = " ".join(["/usr/bin/python3 bench/bench.py"] + (sys.argv[1:] if sys.argv[0].endswith("bench.py") else []))
+    md = ["# rollpack benchmarks", "", f"Machine: {machine(versions)}.", "",
+          f"Command: `{cmd}`; every ratio is the median of {a.reps} alternated repetitions on the same state; "
+          f"every process one thread unless said.", ""]
+    if load_start > 0.5:
+        md += [f"**The machine was not quiet** (load average {load_start:.2f} at the start): the numbers below are "
+               f"not measurements to quote.", ""]
+    if not have_lammps:
+        md += ["LAMMPS was not measured: `lmp` is not installed (`apt-get install lammps`; `make bench` does it).", ""]
+    if any(r.get("stale") for r in recs.values()):
+        md += ["**Some real runs were made by another native build** (--keep-runs): section 5 is not of the "
+               "current build.", ""]
+    rows = []
+    m, r = section_throughput(tp)
+    md += m
+    rows += r
+    m, r = section_yade_law(tp)
+    md += m
+    rows += r
+    m, r, slowdown = section_threads(th, a.full)
+    md += m
+    rows += r
+    m, r = section_memory(tp, th, recs, a.full)
+    md += m
+    rows += r
+    m, r = section_time(recs, a.full, slowdown, a.cores, paper_rows())
+    md += m
+    rows += r
+    m, r = section_faster(kr, skins, a.sizes[0])
+    md += m
+    rows += r
+    md += ["Dropped from the YADE-only bench: YADE with 2 threads (the reference runs one thread, whose summation "
+           "order is reproducible), the kr pass share of real runs (they are native now: no kr pass; section 2 "
+           "gives its share of YADE's stepping), the partial 19,186-disk YADE run and the study projected from "
+           "its parts (the full-size run is measured whole, section 5).", ""]
+    return md, rows
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,10 +1,15 @@
-"""The benchmark's own arithmetic and its refusals (no timing here: benchmarks are
-measured by `make bench`, never asserted)."""
+"""The benchmark's own arithmetic, its refusals, its converters and the assembly of its report
+(no timing here: benchmarks are measured by `make bench`, never asserted). The report is built
+from stand-in measurements chosen so that every ratio and the projection can be worked out by
+hand, and checked against those numbers, not against bench's own formulas."""
 import importlib.util
+import json
 import os
 import subprocess
+import sys
 
 import numpy as np
+import pandas as pd
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -19,9 +24,16 @@ def bench():
     return mod
 
 
-@pytest.mark.parametrize("p", [0.25, 0.19, 1.0, -0.5])
+@pytest.fixture(scope="module")
+def convert(bench):
+    return sys.modules["convert"]
+
+
+# ------------------------------------------------------------------ arithmetic
+
+@pytest.mark.parametrize("p", [0.25, 1.2, 1.0, -0.5])
 def test_power_fit_recovers_a_known_law(bench, p):
-    ns = [500, 1000, 5000]
+    ns = [1000, 5000]
     value, p_fit = bench.power_fit(ns, [0.3 * n ** p for n in ns], 19186)
     assert p_fit == pytest.approx(p, rel=1e-9)
     assert value == pytest.approx(0.3 * 19186 ** p, rel=1e-9)
@@ -36,73 +48,280 @@ def test_power_fit_with_noise_stays_between_neighbours(bench):
     assert abs(p - 0.2) < 0.05
 
 
-@pytest.mark.parametrize("args, words", [(["--partial-only"], "--full"),
-                                         (["--sizes", "0"], "positive"),
-                                         (["--reps", "0"], "positive")])
-def test_bad_arguments_are_refused_before_any_run(args, words, tmp_path):
-    r = subprocess.run(["/usr/bin/python3", BENCH, *args], capture_output=True, text=True, timeout=60)
+@pytest.mark.parametrize("jobs, slots, expected", [(21, 2, 11), (20, 2, 10), (1, 2, 1), (21, 64, 1), (7, 1, 7)])
+def test_rounds_of_equal_jobs(bench, jobs, slots, expected):
+    assert bench.rounds(jobs, slots) == expected
+
+
+def test_steps_follow_the_particle_step_budget(bench):
+    assert bench.steps_for("native", 20000, 1.0) == int(bench.BUDGET["native"] / 20000)
+    assert bench.steps_for("yade", 19186, 1.0) == round(bench.BUDGET["yade"] / 19186)
+    assert bench.steps_for("yade", 10 ** 7, 1.0) == bench.MIN_STEPS  # never fewer than the minimum
+
+
+def test_rate_is_per_core(bench):
+    r = dict(n=1000, steps=200, wall=2.0, threads=2)
+    assert bench.rate(r) == pytest.approx(1000 * 200 / 2.0 / 2)
+    assert bench.steps_per_s(r) == pytest.approx(100.0)
+
+
+# ------------------------------------------------------------------ refusals
+
+@pytest.mark.parametrize("args, words", [(["--sizes", "0"], "positive"),
+                                         (["--sizes", "1000,x"], "integers"),
+                                         (["--reps", "0"], "positive"),
+                                         (["--cores", "0"], "positive"),
+                                         (["--sizes", "1000,5000", "--throughput-sizes", "2000"], "not among")])
+def test_bad_arguments_are_refused_before_any_run(bench, args, words):
+    with pytest.raises(SystemExit) as e:
+        bench.parse_args(args)
+    assert words in str(e.value)
+
+
+def test_bad_arguments_exit_nonzero_from_the_command_line():
+    r = subprocess.run(["/usr/bin/python3", BENCH, "--reps", "0"], capture_output=True, text=True, timeout=60)
     assert r.returncode != 0
-    assert words in r.stderr
+    assert "positive" in r.stderr
 
 
-def test_report_from_given_measurements(bench, tmp_path, monkeypatch):
-    """main() on stand-in measurements chosen so that the projection can be worked out by
-    hand (section 6), and checked against those numbers, not against bench's own formula.
+def test_defaults_and_quick(bench, tmp_path):
+    a = bench.parse_args([])
+    assert (a.sizes, a.throughput_sizes, a.full, a.out) == ([1000, 5000, 19186], [5000, 19186], 19186, bench.HERE)
+    q = bench.parse_args(["--quick"])
+    assert q.full == max(bench.QUICK_SIZES) and q.scale < 1
+    assert q.out != bench.HERE  # a quick check never overwrites bench/RESULTS.md
 
-    Real runs at N = 500, 1000, 5000; the study's size taken as N = 20000. Phase times:
-    deposition 1e-5 * N s (an exact power law, p = 1: 0.2 s at 20000), compression
-    5.657e-4 * N**0.5 s (p = 1/2: 0.08 s at 20000), both equilibria 0.04 s (p = 0).
-    Total 0.36 s at dt = 5e-7 s: 720,000 steps.
-    Law rates (every state): exact 10 steps/s (0.1 s a step), no moments 20 (0.05 s) with
-    1000 contacts: 5e-5 s per contact per step. Settled at 20000 disks: 1000/5000 per disk,
-    4000 contacts, 3000 more than the measured state: 0.1 + 3000 * 5e-5 = 0.25 s a step.
-    The partial run spent 40 s of 200 outside the engine (20 %).
-    Per run: 720,000 * 0.25 s / 0.8 = 225,000 s = 62.5 h."""
-    c_comp = 0.08 / 20000 ** 0.5
-    phase_time = {"deposition": lambda n: 1e-5 * n, "deposition_equilibrium": lambda n: 0.04,
-                  "compression": lambda n: c_comp * n ** 0.5, "compression_equilibrium": lambda n: 0.04}
-    folders = {}
-    for n in (500, 1000, 5000):
-        f = tmp_path / f"pack-n{n}"
-        (f / "checkpoint").mkdir(parents=True)
-        (f / "checkpoint" / "scene-000000000001.yade.gz").write_text("")
-        (f / "checkpoint" / "state.json").write_text('{"scene": "scene-000000000001.yade.gz"}')
-        phases = {ph: dict(steps=int(t(n) / 1e-6), time=t(n), converged=True) for ph, t in phase_time.items()}
-        s = dict(phases=phases, steps=sum(v["steps"] for v in phases.values()),
-                 simulated_time=sum(v["time"] for v in phases.values()), wall_clock_seconds=100.0,
-                 seconds_in_engine=90.0, seconds_outside_engine=1.0, seconds_in_kr_pass=40.0)
-        (f / "summary.json").write_text(__import__("json").dumps(s))
-        folders[n] = str(f)
-    rate = {"exact": 10.0, "stock": 16.0, "none": 20.0}
-    (tmp_path / "partial-n20000" / "checkpoint").mkdir(parents=True)
-    (tmp_path / "partial-n20000" / "checkpoint" / "scene-000000000001.yade.gz").write_text("")
-    (tmp_path / "partial-n20000" / "checkpoint" / "state.json").write_text('{"scene": "scene-000000000001.yade.gz"}')
-    monkeypatch.setattr(bench, "HERE", str(tmp_path))
+
+def test_a_run_folder_with_other_parameters_is_refused(bench, tmp_path, monkeypatch):
     monkeypatch.setattr(bench, "WORK", str(tmp_path))
-    monkeypatch.setattr(bench, "packing", lambda n, dt: folders[n])
-    monkeypatch.setattr(bench, "partial_run", lambda n, m, dt: dict(
-        phase="deposition", steps=1000, simulated_time=1e-3, wall_seconds=200.0, seconds_in_engine=160.0,
-        seconds_outside_engine=40.0, seconds_in_kr_pass=50.0, volume_fraction=0.5, coordination_number=1.0))
-    monkeypatch.setattr(bench, "law_rates", lambda scene, steps, reps: (rate, 0.5, 1000))
-    monkeypatch.setattr(bench, "step_rate", lambda mode, scene, steps, threads=1: dict(steps=steps, wall=1.0))
-    monkeypatch.setattr(bench, "two_jobs_rate", lambda scene, steps: 2.0 * steps)
+    (tmp_path / "pack-n300").mkdir()
+    (tmp_path / "pack-n300" / "summary.json").write_text(json.dumps(
+        dict(engine="yade", n=300, b=0.05, mu=0.36, seed=1, dt=5e-7, finished=True, engine_version="v")))
+    with pytest.raises(SystemExit, match="other parameters.*engine"):
+        bench.run_record(300, keep=True, current_version="v")
 
-    monkeypatch.setattr(bench, "run_json", lambda script, *a: dict(loop=2.0, comprehension=1.0, contacts=10)
-                        if "comprehension" in script else dict(rate=100.0))
-    monkeypatch.setattr("sys.argv", ["bench.py", "--full", "20000"])
-    bench.main()
-    md = (tmp_path / "RESULTS.md").read_text()
+
+def test_a_run_of_another_build_is_kept_only_when_asked_and_marked(bench, tmp_path, monkeypatch):
+    monkeypatch.setattr(bench, "WORK", str(tmp_path))
+    (tmp_path / "pack-n300").mkdir()
+    (tmp_path / "pack-n300" / "summary.json").write_text(json.dumps(
+        dict(engine="native", n=300, b=0.05, mu=0.36, seed=1, dt=5e-7, finished=True, engine_version="old")))
+    rec = bench.run_record(300, keep=True, current_version="new")
+    assert rec["stale"] and rec["summary"]["engine_version"] == "old"
+    assert not bench.run_record(300, keep=False, current_version="old")["stale"]
+
+
+# ------------------------------------------------------------------ LAMMPS
+
+LAMMPS_OUT = """LAMMPS (29 Sep 2021 - Update 2)
+Step Atoms c_nc 
+       0      500         1300 
+      20      500         1290 
+Loop time of 0.01 on 1 procs for 20 steps with 500 atoms
+
+Step Atoms c_nc 
+      20      500         1290 
+    2020      500         1270 
+Loop time of 1.25 on 1 procs for 2000 steps with 500 atoms
+"""
+
+
+def test_lammps_output_is_read(bench):
+    r = bench.parse_lammps(LAMMPS_OUT)
+    assert (r["steps"], r["wall"], r["n"], r["contacts"]) == (2000, 1.25, 500, 635)
+    assert r["version"] == "29 Sep 2021 - Update 2"
+    with pytest.raises(SystemExit, match="Loop time"):
+        bench.parse_lammps("ERROR: something\n")
+
+
+def small_state():
+    return dict(x=np.array([1e-3, 2.0e-3, 1.5e-3]), y=np.array([0.5e-3, 0.5e-3, 1.3e-3]),
+                radius=np.array([0.5e-3, 0.5e-3, 0.6e-3]), angle=np.array([0.1, -0.2, 0.3]),
+                vx=np.array([0.01, 0.0, -0.02]), vy=np.array([0.0, 0.03, 0.0]), omega=np.array([1.0, 0.0, -2.0]),
+                walls=dict(bottom=0.0, left=0.0, right=4e-3, top=2e-3))
+
+
+def test_lammps_files_carry_the_state_and_the_law(convert, tmp_path):
+    s = small_state()
+    convert.write_lammps(s, str(tmp_path / "p.data"), str(tmp_path / "p.in"))
+    data = (tmp_path / "p.data").read_text().splitlines()
+    assert "3 atoms" in data
+    atoms = data[data.index("Atoms # sphere") + 2:][:3]
+    first = atoms[0].split()
+    assert float(first[2]) == 2 * s["radius"][0] and (float(first[4]), float(first[5])) == (s["x"][0], s["y"][0])
+    vel = data[data.index("Velocities") + 2:][2].split()
+    assert (float(vel[1]), float(vel[6])) == (s["vx"][2], s["omega"][2])
+    script = (tmp_path / "p.in").read_text()
+    # k_roll = 16 b^2 kn: rollpack's kr = kn*(b*d_min)**2 for two equal disks at R_eff = r/2
+    assert f"rolling sds {16 * 0.05 ** 2 * 4e7!r}" in script
+    r, kn = 0.5e-3, 4e7
+    assert convert.lammps_rolling_stiffness() * (r / 2) ** 2 == pytest.approx(kn * (0.05 * 2 * r) ** 2, rel=1e-12)
+    for words in ("dimension 2", "atom_style sphere", "all nve/sphere disc", "all enforce2d", "density/disc 2400.0",
+                  "xplane 0.0 0.004", "yplane 0.0 0.002", "linear_history 10000000.0 1.0 0.36"):
+        assert words in script
+    assert script.index("fix e2d") > script.index("fix wy")  # enforce2d after every force fix
+
+
+def write_export(folder, s):
+    os.makedirs(folder, exist_ok=True)
+    n = len(s["x"])
+    pd.DataFrame(dict(id=np.arange(n), x=s["x"], y=s["y"], radius=s["radius"], mass=np.ones(n), angle=s["angle"],
+                      vx=s["vx"], vy=s["vy"], omega=s["omega"])).to_csv(os.path.join(folder, "particles.csv"),
+                                                                         index=False, float_format="%.17g")
+    pd.DataFrame([(k, v, 0.0, 0.0) for k, v in s["walls"].items()],
+                 columns=["name", "position", "fx", "fy"]).to_csv(os.path.join(folder, "walls.csv"), index=False)
+
+
+@pytest.mark.parametrize("engine", ["native", "yade"])
+def test_an_exported_state_loads_into_each_engine(convert, engine, tmp_path):
+    """The converter carries bodies and walls (not contacts) into each engine's own checkpoint."""
+    from rollpack import engines
+    try:
+        engines.check_available(engine)
+    except engines.EngineUnavailable as e:
+        pytest.skip(str(e))
+    s = small_state()
+    write_export(str(tmp_path / "run"), s)
+    if engine == "native":
+        path = str(tmp_path / "state.native.npz")
+        convert.to_native(str(tmp_path / "run"), path)
+        eng = engines.load("native", path, convert.model(), convert.dynamics())
+    else:
+        prefix = str(tmp_path / "state")
+        convert.to_yade(str(tmp_path / "run"), prefix, modes=("exact",))
+        eng = engines.load("yade", convert.yade_paths(prefix)["exact"], convert.model(), convert.dynamics(),
+                           rolling_mode="exact")
+    snap = eng.snapshot(contacts=True)
+    for k in ("x", "y", "radius", "angle", "vx", "vy", "omega"):
+        assert np.allclose(snap.bodies[k], s[k], rtol=1e-12, atol=1e-15), k
+    assert snap.wall_positions() == pytest.approx(s["walls"])
+    assert len(snap.contacts["id1"]) == 0  # contacts re-form in the first step
+    eng.run(1)
+    assert len(eng.snapshot(contacts=True).contacts["id1"]) > 0
+
+
+# ------------------------------------------------------------------ the report from stand-in measurements
+
+#: particle-steps per second per core of each variant (stand-ins): native 20 M, YADE exact 1 M,
+#: stock 2 M, no moments 4 M, LAMMPS 5 M: native/YADE exact 20.0, native/stock 10.0, native/LAMMPS 4.0
+RATES = {"native": 20e6, "yade_exact": 1e6, "yade_stock": 2e6, "yade_none": 4e6, "lammps": 5e6}
+RSS = {"native": 100, "yade_exact": 300, "yade_stock": 290, "yade_none": 280, "lammps": 50}  # MB
+
+
+def variant_of(spec):
+    if spec["engine"] == "native":
+        return "native"
+    return "yade_" + spec["options"]["rolling_mode"]
+
+
+def fake_result(variant, n, steps, threads=1, factor=1.0):
+    wall = n * steps / (RATES[variant] * factor)
+    return dict(engine=variant, version="test", steps=steps, wall=wall, n=n, contacts=2 * n, threads=threads,
+                timings={"kr_pass": 0.4 * wall} if variant == "yade_exact" else {},
+                peak_rss_kb=RSS[variant] * 1024 * (1.1 if threads == 2 else 1.0))
+
+
+def summary(n, wall):
+    phases = {"deposition": dict(steps=300000, time=0.15, converged=True),
+              "deposition_equilibrium": dict(steps=80000, time=0.04, converged=True),
+              "compression": dict(steps=200000, time=0.1, converged=True),
+              "compression_equilibrium": dict(steps=80000, time=0.04, converged=False)}
+    return dict(engine="native", n=n, b=0.05, mu=0.36, seed=1, dt=5e-7, finished=True, engine_version="test",
+                phases=phases, steps=660000, simulated_time=0.33, wall_clock_seconds=wall,
+                seconds_in_engine=0.98 * wall, seconds_outside_engine=0.02 * wall)
+
+
+def run_bench(bench, tmp_path, monkeypatch, lammps=True):
+    """main() on stand-ins. Runs at N = 1000 and 5000 take 100 s and 100*5**1.2 s (c*N**1.2);
+    the 20000-disk run 3600 s. Threads at 20000: two threads 1.5x one, each of two one-thread jobs
+    at once 0.8x a lone one (a slowdown of 1.25). The paper: 21 runs, 2 cores: 11 rounds of
+    3600 s * 1.25 = 4500 s: 13.75 h; 21 core-hours alone."""
+    walls = {1000: 100.0, 5000: 100.0 * 5 ** 1.2, 20000: 3600.0}
+    calls = []
+    monkeypatch.setattr(bench, "native_version", lambda: "test")
+    monkeypatch.setattr(bench, "run_record", lambda n, keep, v: dict(
+        summary=summary(n, walls[n]), folder=f"pack-n{n}", stale=False,
+        run=dict(load_start="0.10 0.1 0.1", load_end="0.20 0.1 0.1", maxrss_kb=70 * 1024)))
+    monkeypatch.setattr(bench, "lammps_available", lambda: lammps)
+    # a state stands for its size: measure() below reads n from it
+    monkeypatch.setattr(bench, "make_states", lambda n, rec, lam, v: dict(
+        n=n, native=dict(n=n), **{f"yade_{m}": dict(n=n) for m in ("exact", "stock", "none")}))
+    monkeypatch.setattr(bench, "make_collapse", lambda n, v: {f"{e}_{-s:g}": dict(n=n) for e in ("native", "yade")
+                                                              for s in bench.SKINS})
+    monkeypatch.setattr(bench, "paper_rows", lambda: [dict(n=20000)] * 21)
+
+    def measure(spec):
+        if spec.get("what") == "kr_pass":
+            calls.append(("kr_pass", spec["path"]["n"]))
+            return dict(loop=3e-4, comprehension=2e-4, contacts=100)
+        v, n, t = variant_of(spec), spec["path"]["n"], spec["options"].get("threads", 1)
+        calls.append((v, n, t))
+        return fake_result(v, n, spec["steps"], t, 1.5 if t == 2 else 1.0)  # two threads: 1.5x the steps/s
+
+    def measure_together(specs):
+        calls.append(("together", len(specs)))
+        return [fake_result("native", s["path"]["n"], s["steps"], 1, 0.8) for s in specs]
+
+    def measure_lammps(paths, steps):
+        calls.append(("lammps", paths["n"], 1))
+        return dict(fake_result("lammps", paths["n"], steps), version="29 Sep 2021")
+
+    monkeypatch.setattr(bench, "measure", measure)
+    monkeypatch.setattr(bench, "measure_together", measure_together)
+    monkeypatch.setattr(bench, "measure_lammps", measure_lammps)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.1, 0.1, 0.1))
+    out = tmp_path / "out"
+    assert bench.main(["--sizes", "1000,5000,20000", "--throughput-sizes", "5000,20000", "--out", str(out)]) == 0
+    return (out / "RESULTS.md").read_text(), pd.read_csv(out / "results.csv"), calls
+
+
+def test_report_from_stand_in_measurements(bench, tmp_path, monkeypatch):
+    md, res, calls = run_bench(bench, tmp_path, monkeypatch)
     for head in ("## 1.", "## 2.", "## 3.", "## 4.", "## 5.", "## 6."):
         assert head in md
-    # the fitted exponents and the phase times at N = 20000, as worked out above
-    for row in ("| deposition | 1.00 | 0.200 |", "| deposition_equilibrium | 0.00 | 0.040 |",
-                "| compression | 0.50 | 0.080 |", "| compression_equilibrium | 0.00 | 0.040 |"):
-        assert row in md
-    assert "gives 4.0 steps/s settled" in md  # 1 / 0.25 s
-    import pandas as pd
-    res = pd.read_csv(tmp_path / "results.csv")
-    proj = res[(res.section == "projection")].set_index("variant")["value"]
-    assert proj["steps_per_run"] == pytest.approx(720_000, rel=1e-9)
-    assert proj["hours_per_run"] == pytest.approx(62.5, rel=1e-9)
-    assert "**62.5 h per run on one core**" in md
-    assert "11 rounds x 62.5 h" in md  # 21 runs, two at a time
+    assert "not quiet" not in md
+    # 1: medians in millions of particle-steps per second per core, and the ratios
+    assert "| 20000 | 20 | 1 | 2 | 5 | 20.0 | 10.0 | 4.0 |" in md
+    ratio = res[res.section == "throughput_ratio"].set_index(["n", "variant"])["value"]
+    assert ratio[(5000, "native/yade_exact")] == pytest.approx(20.0)
+    assert ratio[(20000, "native/lammps")] == pytest.approx(4.0)
+    # 2: YADE's own variants (steps/s at 5000: exact 200, stock 400, no moments 800) and the kr pass share
+    assert "| 5000 | 200.0 | 400.0 | 800.0 | 0.50 | 0.50 | 40% |" in md
+    # 3: threads at the largest size (steps/s: 1 thread 1000, 2 threads 1500, two jobs 800 each)
+    assert "| 1000 | 1500 | 1.50 | 800 | 1600 | 0.80 |" in md
+    # 4: peak RSS in MB by size, the real run's too
+    assert "| native, 1 thread (loaded state, stepped) | 100 | 100 |" in md
+    assert "| native, 2 threads (loaded state, stepped) | - | 110 |" in md
+    assert "| the real protocol run (scripts/pack.py, native, 1 thread) | 70 | 70 |" in md
+    # 5: the runs' own records, the fit (p = 1.2 exactly) and the paper
+    assert "p = 1.20" in md and "(1.00x the fit)" not in md
+    fit = res[res.section == "time_fit"].set_index("variant")
+    assert fit.loc["wall_exponent", "value"] == pytest.approx(1.2, rel=1e-9)
+    assert fit.loc["wall_predicted", "wall"] == pytest.approx(100.0 * 20 ** 1.2, rel=1e-9)
+    assert "| 20000 | compression_equilibrium | 80000 | 0.040 | NO |" in md
+    assert "2.0% |" in md  # outside the engine
+    paper = res[res.section == "paper"].set_index("variant")["value"]
+    assert paper["rounds"] == 11
+    assert paper["hours"] == pytest.approx(13.75, rel=1e-9)
+    assert paper["core_hours"] == pytest.approx(21.0, rel=1e-9)
+    assert "**13.8 h**" in md
+    # 6: the kr pass and the skins
+    assert "1.50x faster" in md
+    assert "YADE: collider Verlet distance" in md and "native: neighbour skin" in md
+
+
+def test_variants_alternate_on_each_state(bench, tmp_path, monkeypatch):
+    _, _, calls = run_bench(bench, tmp_path, monkeypatch)
+    order = ["native", "yade_exact", "yade_stock", "yade_none", "lammps"]
+    for n in (5000, 20000):
+        seq = [c[0] for c in calls if len(c) == 3 and c[1] == n and c[2] == 1 and c[0] in order]
+        assert seq[:15] == order * 3  # A B C D E, three times, before anything else at this size
+    threads = [c for c in calls if c[0] == "together" or (len(c) == 3 and c[2] == 2)]
+    assert len(threads) == 6  # three repetitions of (two threads, two jobs at once)
+
+
+def test_report_without_lammps_says_so(bench, tmp_path, monkeypatch):
+    md, res, calls = run_bench(bench, tmp_path, monkeypatch, lammps=False)
+    assert "LAMMPS was not measured" in md
+    assert "| 20000 | 20 | 1 | 2 | not measured | 20.0 | 10.0 | - |" in md
+    assert not any(c[0] == "lammps" for c in calls)
