@@ -121,6 +121,7 @@ def parse_args(argv) -> argparse.Namespace:
                     help="keep real runs made by another native build (marked in the report)")
     ap.add_argument("--runs-only", action="store_true", help="make (or keep) the real runs and their states, then stop")
     a = ap.parse_args(argv)
+    a.argv = list(argv)
     default_sizes = QUICK_SIZES if a.quick else DEFAULT_SIZES
     a.sizes = positive_ints(a.sizes, "--sizes") if a.sizes else list(default_sizes)
     if a.throughput_sizes:
@@ -611,14 +612,13 @@ def section_faster(kr: dict | None, skins: dict | None, n: int) -> tuple:
     return md, rows
 
 
-def machine(versions: dict) -> str:
+def machine(versions: dict, load_start: float) -> str:
     cpu = platform.processor() or platform.machine()
     try:
         cpu = next(ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name"))
     except (OSError, StopIteration):
         pass
-    load = os.getloadavg()
-    return (f"{cpu}, {os.cpu_count()} cores, load average {load[0]:.2f} at start; Python "
+    return (f"{cpu}, {os.cpu_count()} cores, load average {load_start:.2f} at the start; Python "
             f"{platform.python_version()}; " + ", ".join(f"{k} {v}" for k, v in versions.items()))
 
 
@@ -692,6 +692,9 @@ def main(argv=None) -> int:
 
     versions = {"native": version, "YADE": next((r[0]["version"] for k, r in tp.get(full, {}).items()
                                                  if k.startswith("yade") and r), "2023.02a")}
+    settings = next((r[0].get("settings") for t in tp.values() for k, r in t.items() if k == "native" and r), None)
+    if settings:  # the native adapter's own choices (e.g. its rotation arithmetic)
+        versions["native"] += " (" + ", ".join(f"{k} {v}" for k, v in settings.items()) + ")"
     if have_lammps and tp:
         versions["LAMMPS"] = next(iter(tp.values()))["lammps"][0]["version"]
     md, rows = assemble(a, recs, tp, th, kr, skins, versions, load_start, have_lammps)
@@ -704,8 +707,8 @@ def main(argv=None) -> int:
 
 def assemble(a, recs, tp, th, kr, skins, versions, load_start, have_lammps) -> tuple:
     """Every section from the measurements: the report's lines and the csv's rows."""
-    cmd = " ".join(["/usr/bin/python3 bench/bench.py"] + (sys.argv[1:] if sys.argv[0].endswith("bench.py") else []))
-    md = ["# rollpack benchmarks", "", f"Machine: {machine(versions)}.", "",
+    cmd = " ".join(["/usr/bin/python3 bench/bench.py", *a.argv])
+    md = ["# rollpack benchmarks", "", f"Machine: {machine(versions, load_start)}.", "",
           f"Command: `{cmd}`; every ratio is the median of {a.reps} alternated repetitions on the same state; "
           f"every process one thread unless said.", ""]
     if load_start > 0.5:

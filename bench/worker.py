@@ -7,7 +7,7 @@
 
 Loads the state through the engine seam (rollpack.engines.load with the benchmark's law and
 dynamics and the spec's engine options), runs `warmup` steps (contacts re-form in the first),
-then times `steps` steps of engine.run alone. Prints one JSON line: steps, wall [s], n, the
+then times `steps` steps of engine.run alone (YADE: in calls of 100 steps, see CHUNK). Prints one JSON line: steps, wall [s], n, the
 particle contacts after the run, the engine's own timings over the timed steps (YADE: its
 Python kr pass) and the engine's version. (Peak RSS is measured by the parent, through GNU time.)
 """
@@ -19,6 +19,10 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import convert  # noqa: E402  (puts rollpack's folders on sys.path)
+
+
+#: timed steps per engine.run call, by engine (the rest: all in one call)
+CHUNK = {"yade": 100}
 
 
 def kr_pass(eng, reps: int) -> dict:
@@ -58,15 +62,20 @@ def main(spec: dict) -> dict:
     if spec.get("what") == "kr_pass":
         return kr_pass(eng, int(spec.get("reps", 3)))
     eng.run(int(spec.get("warmup", 20)))
+    steps = int(spec["steps"])
+    # YADE's O.run(n, wait=True) returns only at its wait loop's next poll (tens of ms late), which
+    # a timed run of a second would feel; the adapter steps runs of <= 100 steps with O.step instead
+    chunk = CHUNK.get(spec["engine"], steps)
     before = eng.timings()
     t0 = time.perf_counter()
-    eng.run(int(spec["steps"]))
+    for k in range(0, steps, chunk):
+        eng.run(min(chunk, steps - k))
     wall = time.perf_counter() - t0
     after = eng.timings()
     snap = eng.snapshot(contacts=True)
     # the native engine's rotation arithmetic, where the adapter has the choice
     settings = {k: getattr(eng, k) for k in ("rotation",) if isinstance(getattr(eng, k, None), str)}
-    return dict(engine=spec["engine"], version=eng.version, settings=settings, steps=int(spec["steps"]), wall=wall,
+    return dict(engine=spec["engine"], version=eng.version, settings=settings, steps=steps, wall=wall,
                 n=snap.n_disks,
                 contacts=n_particle_contacts(snap), timings={k: after[k] - before.get(k, 0.0) for k in after})
 
