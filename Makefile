@@ -85,9 +85,9 @@ paper: setup
 
 # benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv), on the native
 # engine, YADE and Debian's LAMMPS (the outside reference; GNU time measures peak RSS).
-# From an empty bench/work/ on a quiet 2-core machine about 1 h: real native runs of 1,000, 5,000
-# and 19,186 disks (dt = 5e-7 s; the last about half an hour), then about 20 min of measurements;
-# runs in bench/work/ made by the current native build are reused. bench-quick: 200 and 500
+# From an empty bench/work/ on a quiet 2-core machine about 1 to 1.5 h: real native runs of 1,000,
+# 5,000 and 19,186 disks (dt = 5e-7 s; the last half an hour to an hour), then about 20 min of
+# measurements; runs in bench/work/ made by the current native build are reused. bench-quick: 200 and 500
 # disks, a few minutes, its report in bench/work/quick/ (never bench/RESULTS.md).
 BENCH_DEBS := lammps time
 .PHONY: bench-debs

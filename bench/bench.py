@@ -41,9 +41,10 @@ reference, run with one thread, whose summation order is reproducible); the kr p
 real runs (the real runs are native: no kr pass); the partial 19,186-disk YADE run and the
 study projected from it (the full-size run is now measured whole, on the native engine).
 
-Duration from an empty bench/work/ on a quiet 2-core machine: the real runs (1,000 disks about a
-minute, 5,000 several minutes, 19,186 disks about half an hour), then about 20 min of
-measurements. With the runs kept: the measurements only.
+Duration from an empty bench/work/ on a quiet 2-core machine, about 1 to 1.5 h: the real runs
+(1,000 disks a minute or two, 5,000 several minutes, 19,186 disks half an hour to an hour: 53 min
+measured with the native build of 13 Dec under a load of 3), then about 20 min of conversions and
+measurements. With the runs kept (same native build): the measurements only.
 """
 from __future__ import annotations
 
