@@ -199,3 +199,14 @@ def test_steady_state_is_not_an_artefact_of_the_window(packed_any):
     assert b["phases"]["deposition"]["time"] > a["phases"]["deposition"]["time"]  # it did run longer
     assert abs(a["volume_fraction"] - b["volume_fraction"]) < 1e-3
     assert abs(a["coordination_number"] - b["coordination_number"]) < 0.02
+
+
+def test_numbering_by_column_keeps_every_disk_and_orders_space():
+    from rollpack.placement import number_by_column
+    x, y, r = place_disks(400, 0.03, 0.024, 0.474e-3, 1.423e-3, seed=4)
+    X, Y, R = number_by_column(x, y, r, 2 * 1.423e-3)
+    assert sorted(zip(X, Y, R)) == sorted(zip(x, y, r))  # the same disks, relabelled
+    col = np.floor(X / (2 * 1.423e-3))
+    assert np.all(np.diff(col) >= 0)
+    same = np.diff(col) == 0
+    assert np.all(np.diff(Y)[same] >= 0)  # bottom to top within a column

@@ -33,7 +33,7 @@ from . import snapshot as snap
 from .faults import maybe_die
 from .model import CheckpointMismatch, ContactModel, Dynamics
 from .params import box_size, mean_disk_area
-from .placement import place_disks
+from .placement import number_by_column, place_disks
 from .runfolder import RunFolder, provenance
 from .steady import SteadyState
 
@@ -77,6 +77,7 @@ class Protocol:
         p = self.p
         t0 = time.time()
         x, y, r = place_disks(p["n"], self.width, self.box_height, p["d_min"], p["d_max"], p["seed"])
+        x, y, r = number_by_column(x, y, r, 2 * p["d_max"])
         eng = engines.create(p["engine"], self.model, self.dynamics, **self._engine_options())
         eng.add_disks(x, y, r)
         eng.add_wall("bottom", 0.0)
