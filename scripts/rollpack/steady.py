@@ -14,8 +14,10 @@ A phase is steady at simulated time t when, over the trailing window
 
 Phases that hold a load add their own condition (top-wall stress within
 sigma_tol of the target) on top of this one. The window is a parameter; the
-test suite shows the result does not depend on it (doubling it moves the final
-nu by < 1e-3 and Z by < 0.02).
+test suite shows the deposited state does not depend on it (doubling it moves the
+deposited nu by < 1e-3 and Z by < 0.02). The final state moves more, as another
+seed would: a slightly different deposited state is compressed along another path
+(README, "Steady").
 """
 from __future__ import annotations
 
