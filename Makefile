@@ -23,8 +23,9 @@ JOBS    ?= $(shell nproc)
 help:
 	@echo "make setup | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | bench | bench-quick"
 
-setup:
-	@missing=""; for p in $(DEBS); do \
+# install whichever of the Debian packages $(1) are missing, with apt-get as root or through sudo
+define apt_install
+	@missing=""; for p in $(1); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
 	done; \
 	if [ -n "$$missing" ]; then \
@@ -33,6 +34,10 @@ setup:
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing >/dev/null \
 	  || { echo "rollpack: could not install$$missing (need root or sudo)"; exit 1; }; \
 	fi
+endef
+
+setup:
+	$(call apt_install,$(DEBS))
 	@$(PY) -c "import numpy, scipy, pandas, matplotlib, pytest" \
 	  || { echo "rollpack: $(PY) cannot import the analysis packages"; exit 1; }
 	@$(MAKE) --no-print-directory native
@@ -92,15 +97,7 @@ paper: setup
 BENCH_DEBS := lammps time
 .PHONY: bench-debs
 bench-debs:
-	@missing=""; for p in $(BENCH_DEBS); do \
-	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
-	done; \
-	if [ -n "$$missing" ]; then \
-	  echo "rollpack: installing from Debian for the benchmarks:$$missing"; \
-	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
-	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing >/dev/null \
-	  || { echo "rollpack: could not install$$missing (need root or sudo)"; exit 1; }; \
-	fi
+	$(call apt_install,$(BENCH_DEBS))
 
 bench: setup bench-debs
 	$(PY) bench/bench.py --sizes 1000,5000,19186 --throughput-sizes 5000,19186 --reps 3
