@@ -18,10 +18,10 @@ TABLE   ?= params/smoke.table
 SWEEP   ?= runs/$(basename $(notdir $(TABLE)))
 JOBS    ?= $(shell nproc)
 
-.PHONY: setup test run pack analyze sweep sweep-slurm paper bench bench-quick clean help
+.PHONY: setup test run pack analyze sweep sweep-slurm paper seeds size bench bench-quick clean help
 
 help:
-	@echo "make setup | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | bench | bench-quick"
+	@echo "make setup | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | size | bench | bench-quick"
 
 # install whichever of the Debian packages $(1) are missing, with apt-get as root or through sudo
 define apt_install
@@ -85,8 +85,27 @@ MEM       ?= 2G
 sweep-slurm: setup
 	$(PY) scripts/slurm_sweep.py $(TABLE) $(SWEEP) --engine $(ENGINE) $(if $(PARTITION),--partition $(PARTITION)) --time $(TIME) --mem $(MEM)
 
+# The study's sweeps: run a table into runs/<name>/ (interrupted, it resumes where it stopped: run
+# it again), then publish its small outputs (each run's summary.json and analysis.json, the
+# aggregated tables, comparison.md, figures) in docs/<name>/ (docs/<name>-<engine>/ for an engine
+# other than native), the sweep's status kept. Publishing works on a sweep in progress too.
+define study
+	@$(PY) scripts/sweep.py $(1) runs/$(2) --jobs $(JOBS) --engine $(ENGINE); status=$$?; \
+	$(PY) -m postproc publish runs/$(2) docs/$(2)$(if $(filter-out native,$(ENGINE)),-$(ENGINE)) || exit 1; \
+	exit $$status
+endef
+
+# the study at full size: 21 runs of 19,186 disks (params/paper.table)
 paper: setup
-	$(PY) scripts/sweep.py params/paper.table runs/paper --jobs $(JOBS) --engine $(ENGINE)
+	$(call study,params/paper.table,paper)
+
+# the study's 21 points over 3 seeds at 2,000 disks, for error bars (params/seeds.table)
+seeds: setup
+	$(call study,params/seeds.table,seeds)
+
+# one (b, mu) at 1,000 to 19,186 disks, over seeds (params/size.table)
+size: setup
+	$(call study,params/size.table,size)
 
 # benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv), on the native
 # engine, YADE and Debian's LAMMPS (the outside reference; GNU time measures peak RSS).

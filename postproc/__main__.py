@@ -20,6 +20,14 @@ Post-processing of rollpack 2-D DEM runs.
   aggregate SWEEP_DIR  analyse every run below SWEEP_DIR and write
                        SWEEP_DIR/summary.csv, summary_grouped.csv,
                        comparison.md and figures/*.png|pdf
+  publish SWEEP_DIR DOCS_DIR
+                       copy each finished run's summary.json and analysis.json
+                       to DOCS_DIR and aggregate DOCS_DIR from them alone
+                       (summary.csv, summary_grouped.csv, comparison.md,
+                       figures/*.png): the small outputs to commit
+  size OUT_DIR DIR...  one (b, mu) against the number of disks, over the
+                       runs below the DIRs: OUT_DIR/size.csv, size.md,
+                       figures/size.png
   compare-engines DIR  the runs below DIR grouped by (b, mu) and engine: mean
                        and standard error over seeds of nu, Z, K, A per engine
                        and their difference in units of its standard error
@@ -29,7 +37,7 @@ Post-processing of rollpack 2-D DEM runs.
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="postproc", description=DESCRIPTION,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest="command", metavar="{analyze,aggregate,compare-engines}")
+    sub = p.add_subparsers(dest="command", metavar="{analyze,aggregate,publish,size,compare-engines}")
     sub.required = True
 
     a = sub.add_parser("analyze", help="analyse run folder(s)",
@@ -55,6 +63,23 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--fabric-pairs", default="0.08:0.02,0.36:0.05,0.70:0.15",
                    help="(μ:b) pairs for fabric_polar, comma separated "
                         "(nearest present are used; default %(default)s)")
+    pb = sub.add_parser("publish", help="publish a sweep's small outputs",
+                        description="Copy each finished run's summary.json and analysis.json "
+                                    "below SWEEP_DIR to DOCS_DIR, then aggregate DOCS_DIR from "
+                                    "them alone (PNG figures).")
+    pb.add_argument("sweep_dir", metavar="SWEEP_DIR")
+    pb.add_argument("docs_dir", metavar="DOCS_DIR")
+    pb.add_argument("--mu-ref", type=float, default=0.36,
+                    help="μ for the fn_angular and pfn figures (closest present; default 0.36)")
+    pb.add_argument("--fabric-pairs", default="0.08:0.02,0.36:0.05,0.70:0.15",
+                    help="(μ:b) pairs for fabric_polar (default %(default)s)")
+    z = sub.add_parser("size", help="one (b, mu) against the number of disks",
+                       description="Gather the runs at (b, mu) below the DIRs and write "
+                                   "OUT_DIR/size.csv, size.md and figures/size.png.")
+    z.add_argument("out_dir", metavar="OUT_DIR")
+    z.add_argument("dirs", nargs="+", metavar="DIR")
+    z.add_argument("--b", type=float, default=0.05, help="rolling coefficient b (default 0.05)")
+    z.add_argument("--mu", type=float, default=0.36, help="friction coefficient (default 0.36)")
     c = sub.add_parser("compare-engines", help="compare two engines over seeds",
                        description="Group the runs below DIR by (b, mu) and engine and compare the "
                                    "engines' means over seeds (markdown table).")
@@ -83,6 +108,21 @@ def main(argv=None) -> int:
         if args.command == "compare-engines":
             from .compare_engines import main as compare_main
             return compare_main(args.sweep_dir, args.out)
+        if args.command == "size":
+            from .size import size_study
+
+            table = size_study(args.out_dir, args.dirs, b=args.b, mu=args.mu)
+            print(f"{args.out_dir}: sizes {', '.join(str(n) for n in table['n'])} "
+                  f"({int(table['n_runs'].sum())} runs)")
+            return 0
+        if args.command == "publish":
+            from .publish import publish
+
+            res = publish(args.sweep_dir, args.docs_dir, fabric_pairs=_pairs(args.fabric_pairs),
+                          mu_ref=args.mu_ref)
+            print(f"{args.docs_dir}: {len(res['published'])} run(s) published from "
+                  f"{args.sweep_dir}, {res['n_runs']} aggregated")
+            return 0
         if args.command == "analyze":
             from .analyze import analyze_run
 

@@ -1,9 +1,11 @@
 """Aggregate a sweep: ``summary.csv``, sweep figures and ``comparison.md``.
 
-A *run folder* is any folder below the sweep folder holding both
-``summary.json`` and ``contacts.csv``; ``deposited/`` (the state after
-deposition) and ``figures/`` folders are never runs themselves.  Each run
-is analysed (or its ``analysis.json`` reused when newer than its inputs).
+A *run folder* is any folder below the sweep folder holding
+``summary.json`` and either ``contacts.csv`` (a run with its exports) or
+``analysis.json`` (a published run, as ``postproc publish`` writes them:
+its analysis is the record); ``deposited/`` (the state after deposition) and
+``figures/`` folders are never runs themselves.  Each run with exports is
+analysed (or its ``analysis.json`` reused when newer than its inputs).
 
 Where a (mu, b) point has several seeds the figures show the mean with an
 error bar of one sample standard deviation (ddof = 1) over the seeds;
@@ -67,7 +69,7 @@ def find_runs(sweep_dir) -> list[Path]:
     for root, dirs, files in os.walk(sweep):
         dirs[:] = sorted(d for d in dirs
                          if d not in (analyze.DEPOSITED_DIR, analyze.FIGURES_DIR))
-        if io.SUMMARY in files and io.CONTACTS in files:
+        if io.SUMMARY in files and (io.CONTACTS in files or analyze.ANALYSIS_FILE in files):
             runs.append(Path(root))
     return sorted(runs, key=lambda p: str(p.relative_to(sweep)))
 
@@ -77,7 +79,7 @@ def collect(sweep_dir, force=False, run_figures=True, strict=False):
     sweep = Path(sweep_dir)
     paths = find_runs(sweep)
     if not paths:
-        raise PostprocError(f"{sweep}: no run folder (summary.json + contacts.csv) found")
+        raise PostprocError(f"{sweep}: no run folder (summary.json + contacts.csv or analysis.json) found")
     rows, analyses = [], {}
     for path in paths:
         name = path.relative_to(sweep).as_posix()

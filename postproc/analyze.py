@@ -174,7 +174,18 @@ def load_or_analyze(run_dir, force: bool = False, figures: bool = True) -> dict:
     """Reuse a fresh ``analysis.json``, else analyse the run (no deposited/).
 
     With ``figures`` the run is also re-analysed when a run figure is missing.
+    A published run (``analysis.json`` without the exports) cannot be
+    re-analysed: its analysis is read as it is, and refused if an older
+    post-processing version wrote it.
     """
+    if not (Path(run_dir) / io.CONTACTS).exists() and (Path(run_dir) / ANALYSIS_FILE).exists():
+        data = load_analysis(run_dir)
+        if data.get("postproc_version") != ANALYSIS_VERSION:
+            raise PostprocError(
+                f"{Path(run_dir) / ANALYSIS_FILE}: written by post-processing version "
+                f"{data.get('postproc_version')!r}, this is {ANALYSIS_VERSION!r}, and the run's "
+                f"exports are not here to analyse it again")
+        return data
     fig_dir = Path(run_dir) / FIGURES_DIR
     have_figures = not figures or all((fig_dir / f"{name}.png").exists()
                                       for name in RUN_FIGURES)

@@ -477,3 +477,61 @@ def test_compare_engines_reports_differences_in_standard_errors(tmp_path):
     assert k["difference"] == pytest.approx(sign * 0.1, rel=1e-9)
     assert k["z"] == pytest.approx(sign * 0.1 / (np.sqrt(2) * se), rel=1e-9)
     assert "| K |" in table
+
+
+def test_publish_keeps_only_small_files_and_redraws_the_same_tables(tmp_path, capsys):
+    sweep, docs = tmp_path / "runs", tmp_path / "docs"
+    runs = synthetic.write_sweep(sweep, bs=(0.0, 0.15), mus=(0.08, 0.36), **SMALL)
+    synthetic.write_run(sweep / "mu0.36/b0.15/seed0/deposited", b=0.15, mu=0.36,
+                        top_force=False, **SMALL)
+    (sweep / "unfinished").mkdir()  # a row still running: a checkpoint and no summary.json
+    (sweep / "unfinished" / "checkpoint").write_text("x")
+    assert main(["publish", str(sweep), str(docs)]) == 0
+    files = sorted(p.relative_to(docs).as_posix() for p in docs.rglob("*") if p.is_file())
+    per_run = [f for f in files if "/" in f and not f.startswith("figures/")]
+    assert sorted({f.rsplit("/", 1)[1] for f in per_run}) == ["analysis.json", "summary.json"]
+    assert len([f for f in per_run if f.endswith("/summary.json")]) == len(runs) + 1  # + deposited
+    assert "mu0.36/b0.15/seed0/deposited/analysis.json" in files
+    assert not any(f.startswith("unfinished") or f.endswith(".pdf") for f in files)
+    for name in aggregate.SWEEP_FIGURES:
+        assert f"figures/{name}.png" in files
+    # aggregating the published analyses alone gives the sweep's own tables
+    assert main(["aggregate", str(sweep), "--no-run-figures"]) == 0
+    for table in ("summary.csv", "summary_grouped.csv"):
+        pd.testing.assert_frame_equal(pd.read_csv(docs / table), pd.read_csv(sweep / table))
+    assert (docs / "comparison.md").read_text() == (sweep / "comparison.md").read_text()
+    # a published run is never deleted, and an outdated analysis is refused, not reused
+    import shutil
+    shutil.rmtree(sweep / "mu0.08/b0/seed0")
+    assert main(["publish", str(sweep), str(docs)]) == 0
+    assert "mu0.08/b0/seed0 is published but not in" in capsys.readouterr().err
+    assert len(pd.read_csv(docs / "summary.csv")) == len(runs)
+    a = json.loads((docs / "mu0.08/b0/seed0/analysis.json").read_text())
+    a["postproc_version"] = -1
+    (docs / "mu0.08/b0/seed0/analysis.json").write_text(json.dumps(a))
+    with pytest.raises(PostprocError, match="exports are not here"):
+        aggregate.aggregate(docs, run_figures=False, strict=True)
+
+
+def test_size_study_groups_by_number_of_disks_and_counts_a_run_once(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    for nx in (8, 10, 12):
+        for seed in (0, 1):
+            synthetic.write_run(a / f"n{nx}/s{seed}", b=0.05, mu=0.36, seed=seed, nx=nx, ny=nx)
+    synthetic.write_run(a / "other", b=0.1, mu=0.36, nx=8, ny=8)  # another (b, mu): left out
+    synthetic.write_run(b / "big", b=0.05, mu=0.36, seed=0, nx=14, ny=14)
+    import shutil
+    shutil.copytree(a / "n8/s0", b / "copy-of-n8-s0")  # the same run found twice
+    assert main(["size", str(tmp_path / "out"), str(a), str(b)]) == 0
+    table = pd.read_csv(tmp_path / "out" / "size.csv")
+    assert list(table["n"]) == [64, 100, 144, 196]
+    assert list(table["n_runs"]) == [2, 2, 2, 1]
+    for nx, n in ((8, 64), (12, 144)):
+        nus = [analyze.load_analysis(a / f"n{nx}/s{s}")["volume_fraction"] for s in (0, 1)]
+        row = table.set_index("n").loc[n]
+        assert row["volume_fraction_mean"] == pytest.approx(np.mean(nus))
+        assert row["volume_fraction_std"] == pytest.approx(np.std(nus, ddof=1))
+    assert (tmp_path / "out" / "figures" / "size.png").stat().st_size > 0
+    md = (tmp_path / "out" / "size.md").read_text()
+    assert "| 196 | 1 |" in md and "| 64 | 2 |" in md
+    assert main(["size", str(tmp_path / "out"), str(a), "--b", "0.3"]) == 2

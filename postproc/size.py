@@ -1,0 +1,111 @@
+"""What the box size costs: ν, Z, K and A of one (b, μ) against the number of disks.
+
+``python3 -m postproc size OUT_DIR DIR [DIR...] [--b 0.05] [--mu 0.36]`` gathers the runs at
+(b, μ) below every DIR (runs with exports or published ones, as ``aggregate`` finds them; a run
+found twice, same n, seed and engine variant, counts once), and writes to OUT_DIR:
+
+- ``size.csv``: per number of disks n, the mean, sample standard deviation (ddof = 1) and
+  standard error over seeds of ``volume_fraction``, ``coordination_number`` (rattlers excluded),
+  ``K``, ``A``, ``rattler_fraction``, and ``n_runs``;
+- ``size.md``: the same as a table, each mean also as its difference from the largest n's;
+- ``figures/size.png``: the four measures against n (log axis), every run a dot, the means with
+  ±1 sample std.
+
+The box grows with n at a fixed aspect ratio (200 × 160 mm at 19,186 disks), so the share of
+disks near a wall falls as 1/√n: the quantities here are what a smaller box gives, not a fit.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import io
+from .aggregate import collect
+from .errors import PostprocError
+
+MEASURES = (("volume_fraction", "ν"), ("coordination_number", "Z"), ("K", "K"), ("A", "A"),
+            ("rattler_fraction", "rattler fraction"))
+
+
+def gather(dirs, b: float, mu: float) -> pd.DataFrame:
+    """The analysed runs at (b, μ) below ``dirs``, one row per (n, seed, engine_variant)."""
+    frames = []
+    for d in dirs:
+        runs, _ = collect(d, run_figures=False)
+        runs = runs[runs["error"] == ""].copy()
+        runs["source"] = str(d)
+        frames.append(runs)
+    runs = pd.concat(frames, ignore_index=True)
+    sel = np.isclose(runs["b"].astype(float), b) & np.isclose(runs["mu"].astype(float), mu)
+    runs = runs[sel]
+    if runs.empty:
+        raise PostprocError(f"no run at b = {b:g}, mu = {mu:g} below {', '.join(map(str, dirs))}")
+    runs = runs.drop_duplicates(subset=["n", "seed", "engine_variant"], keep="first")
+    return runs.sort_values(["n", "seed"]).reset_index(drop=True)
+
+
+def by_size(runs: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for n, g in runs.groupby("n"):
+        row = {"n": int(n), "n_runs": len(g)}
+        for col, _ in MEASURES:
+            v = g[col].dropna().to_numpy(float)
+            std = float(np.std(v, ddof=1)) if len(v) > 1 else math.nan
+            row[f"{col}_mean"] = float(np.mean(v)) if len(v) else math.nan
+            row[f"{col}_std"] = std
+            row[f"{col}_se"] = std / math.sqrt(len(v)) if len(v) > 1 else math.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def markdown(table: pd.DataFrame, b: float, mu: float) -> str:
+    ref = table.iloc[-1]
+    lines = [f"# Box size at b = {b:g}, μ = {mu:g}", "",
+             "Mean ± sample std over seeds (runs); in brackets the difference from the mean at "
+             f"the largest n ({int(ref['n'])} disks).", "",
+             "| disks | runs | " + " | ".join(label for _, label in MEASURES) + " |",
+             "|---|---|" + "---|" * len(MEASURES)]
+    for _, r in table.iterrows():
+        cells = []
+        for col, _ in MEASURES:
+            m, s = r[f"{col}_mean"], r[f"{col}_std"]
+            d = m - ref[f"{col}_mean"]
+            cell = f"{m:.4f}" + (f" ± {s:.4f}" if math.isfinite(s) else "")
+            if r["n"] != ref["n"]:
+                cell += f" ({d:+.4f})"
+            cells.append(cell)
+        lines.append(f"| {int(r['n']):,} | {int(r['n_runs'])} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(runs: pd.DataFrame, table: pd.DataFrame, b: float, mu: float, stem) -> list:
+    from . import figures
+
+    plt = figures.plt
+    fig, axes = plt.subplots(2, 2, figsize=(8.5, 6.2), sharex=True)
+    for ax, (col, label) in zip(axes.flat, MEASURES[:4]):
+        ax.plot(runs["n"], runs[col], "o", ms=4, color="0.6", label="runs")
+        ax.errorbar(table["n"], table[f"{col}_mean"], yerr=table[f"{col}_std"].fillna(0),
+                    fmt="s-", color="C0", ms=5, capsize=3, label="mean ± 1 std over seeds")
+        ax.set_xscale("log")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("number of disks n")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"box size: b = {b:g}, μ = {mu:g}", fontsize=11)
+    fig.tight_layout()
+    return figures.save(fig, stem, ("png",))
+
+
+def size_study(out_dir, dirs, b: float = 0.05, mu: float = 0.36) -> pd.DataFrame:
+    out = Path(out_dir)
+    runs = gather(dirs, b, mu)
+    table = by_size(runs)
+    io.write_csv(out / "size.csv", table)
+    io.write_text(out / "size.md", markdown(table, b, mu))
+    figure(runs, table, b, mu, out / "figures" / "size")
+    return table
