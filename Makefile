@@ -89,15 +89,17 @@ sweep-slurm: setup
 # it again), then publish its small outputs (each run's summary.json and analysis.json, the
 # aggregated tables, comparison.md, figures) in docs/<name>/ (docs/<name>-<engine>/ for an engine
 # other than native), the sweep's status kept. Publishing works on a sweep in progress too.
+# $(3): more options of postproc publish.
 define study
 	@$(PY) scripts/sweep.py $(1) runs/$(2) --jobs $(JOBS) --engine $(ENGINE); status=$$?; \
-	$(PY) -m postproc publish runs/$(2) docs/$(2)$(if $(filter-out native,$(ENGINE)),-$(ENGINE)) || exit 1; \
+	$(PY) -m postproc publish runs/$(2) docs/$(2)$(if $(filter-out native,$(ENGINE)),-$(ENGINE)) $(3) || exit 1; \
 	exit $$status
 endef
 
-# the study at full size: 21 runs of 19,186 disks (params/paper.table)
+# the study at full size: 21 runs of 19,186 disks (params/paper.table); its figures and
+# comparison.md beside the seed scatter of docs/seeds/ once that is published
 paper: setup
-	$(call study,params/paper.table,paper)
+	$(call study,params/paper.table,paper,$(if $(wildcard docs/seeds/summary.csv),--reference docs/seeds))
 
 # the study's 21 points over 3 seeds at 2,000 disks, for error bars (params/seeds.table)
 seeds: setup

@@ -80,6 +80,11 @@ def _parser() -> argparse.ArgumentParser:
     z.add_argument("dirs", nargs="+", metavar="DIR")
     z.add_argument("--b", type=float, default=0.05, help="rolling coefficient b (default 0.05)")
     z.add_argument("--mu", type=float, default=0.36, help="friction coefficient (default 0.36)")
+    for sp in (g, pb):
+        sp.add_argument("--reference", metavar="DIR",
+                        help="another sweep (runs or published, e.g. docs/seeds): its seed "
+                             "scatter per (μ, b) drawn behind the ν, Z, K, A figures and "
+                             "compared point by point in comparison.md")
     c = sub.add_parser("compare-engines", help="compare two engines over seeds",
                        description="Group the runs below DIR by (b, mu) and engine and compare the "
                                    "engines' means over seeds (markdown table).")
@@ -119,7 +124,7 @@ def main(argv=None) -> int:
             from .publish import publish
 
             res = publish(args.sweep_dir, args.docs_dir, fabric_pairs=_pairs(args.fabric_pairs),
-                          mu_ref=args.mu_ref)
+                          mu_ref=args.mu_ref, reference=args.reference)
             print(f"{args.docs_dir}: {len(res['published'])} run(s) published from "
                   f"{args.sweep_dir}, {res['n_runs']} aggregated")
             return 0
@@ -137,7 +142,8 @@ def main(argv=None) -> int:
 
             res = aggregate(args.sweep_dir, force=args.force,
                             run_figures=not args.no_run_figures, strict=args.strict,
-                            fabric_pairs=_pairs(args.fabric_pairs), mu_ref=args.mu_ref)
+                            fabric_pairs=_pairs(args.fabric_pairs), mu_ref=args.mu_ref,
+                            reference=args.reference)
             print(f"{args.sweep_dir}: {res['n_runs']} run(s) aggregated"
                   + (f", {res['n_skipped']} skipped" if res["n_skipped"] else ""))
     except PostprocError as exc:

@@ -30,7 +30,7 @@ from .errors import PostprocError
 SUMMARY_CSV = "summary.csv"
 GROUPED_CSV = "summary_grouped.csv"
 COMPARISON_MD = "comparison.md"
-SWEEP_FIGURES = ("nu_vs_b", "Z_vs_b", "nu_vs_Z", "fabric_polar", "K_vs_b",
+SWEEP_FIGURES = ("nu_vs_b", "Z_vs_b", "nu_vs_Z", "fabric_polar", "K_vs_b", "A_vs_b",
                  "fn_angular", "K_vs_A", "pfn")
 FORMATS = ("png", "pdf")
 
@@ -46,12 +46,13 @@ SUMMARY_COLUMNS = (
     "run", "b", "mu", "seed", "n", "n_particles", "n_contacts",
     "volume_fraction", "coordination_number", "coordination_number_all",
     "rattler_fraction", "sigma_v", "sigma_h", "K", "A", "A_stderr", "A_r2",
-    "fabric_anisotropy", "fabric_direction_deg", "weak_contact_fraction",
+    "fabric_anisotropy", "fabric_direction_deg", "weak_contact_fraction", "fn_relative_std",
     "mean_fn", "converged", "engine", "engine_variant",
 )
 #: Quantities averaged per (mu, b) in summary_grouped.csv and the figures.
 GROUPED = ("volume_fraction", "coordination_number", "coordination_number_all",
-           "rattler_fraction", "K", "A", "fabric_anisotropy", "weak_contact_fraction")
+           "rattler_fraction", "K", "A", "fabric_anisotropy", "weak_contact_fraction",
+           "fn_relative_std")
 _DEPOSITED = ("volume_fraction", "coordination_number", "coordination_number_all",
               "fabric_anisotropy")
 
@@ -74,6 +75,18 @@ def find_runs(sweep_dir) -> list[Path]:
     return sorted(runs, key=lambda p: str(p.relative_to(sweep)))
 
 
+def pfn_relative_std(pfn: dict) -> float:
+    """Standard deviation of f_n/<f_n>, from the run's P(f_n) histogram (bins of 0.1: the
+    binning adds about 0.1**2/12 to the variance, negligible beside a width of order 0.6)."""
+    x = np.asarray(pfn.get("bin_centres", []), float)
+    p = np.asarray(pfn.get("density", []), float)
+    if not len(x) or not np.isfinite(p).all():
+        return math.nan
+    w = pfn.get("bin_width") or (x[1] - x[0] if len(x) > 1 else math.nan)
+    m1, m2 = float(np.sum(p * x * w)), float(np.sum(p * x * x * w))
+    return math.sqrt(max(m2 - m1 * m1, 0.0)) if math.isfinite(m1) else math.nan
+
+
 def collect(sweep_dir, force=False, run_figures=True, strict=False):
     """Analyse every run; returns (runs DataFrame, {run: analysis})."""
     sweep = Path(sweep_dir)
@@ -93,6 +106,7 @@ def collect(sweep_dir, force=False, run_figures=True, strict=False):
             continue
         row = {c: a.get(c) for c in SUMMARY_COLUMNS if c != "run"}
         row["run"] = name
+        row["fn_relative_std"] = pfn_relative_std(a.get("pfn") or {})
         for k, v in (a.get("simulation") or {}).items():
             row[f"sim_{k}"] = v
         dep = path / analyze.DEPOSITED_DIR
@@ -271,6 +285,104 @@ def trends(groups, runs) -> list[tuple[str, str, str]]:
     return rows
 
 
+#: |θ_c − principal direction| below which a fabric counts as aligned with the principal
+#: stresses (vertical 90°, horizontal 0°/180°), and the a_c above which θ_c means anything
+ALIGN_DEG = 20.0
+ALIGN_MIN_AC = 0.05
+#: mean |K − (1 − A/2)/(1 + A/2)| below which the isotropic relation is said to hold
+ISOTROPIC_TOL = 0.05
+
+
+def more_trends(groups, runs) -> list[tuple[str, str, str]]:
+    """The paper's other claims: fabric, force distribution, isotropic K(A)."""
+    rows = []
+    ac = {mu: float(g["fabric_anisotropy_mean"].mean()) for mu, g in groups.groupby("mu")}
+    if len(ac) >= 2:
+        mus = sorted(ac)
+        ok = all(ac[a] <= ac[b] for a, b in zip(mus, mus[1:]))
+        rows.append(("fabric anisotropy a_c grows with μ (most isotropic at the smallest μ)",
+                     "yes" if ok else "no",
+                     "mean a_c over b: " + ", ".join(f"μ={mu:g}: {ac[mu]:.3f}" for mu in mus)))
+    else:
+        rows.append(("fabric anisotropy a_c grows with μ (most isotropic at the smallest μ)",
+                     "n/a (not enough data)", "needs ≥ 2 values of μ"))
+    rows.append(("fabric anisotropy a_c grows with b", *_trend(groups, "fabric_anisotropy", +1)))
+    sel = runs[runs["fabric_anisotropy"] >= ALIGN_MIN_AC]
+    if len(sel):
+        th = sel["fabric_direction_deg"].to_numpy(float) % 180.0
+        off = np.minimum.reduce([np.abs(th - 90.0), th, 180.0 - th])
+        n_ok = int(np.sum(off <= ALIGN_DEG))
+        vertical = int(np.sum(np.abs(th - 90.0) <= ALIGN_DEG))
+        rows.append((f"fabric direction along a principal stress (within {ALIGN_DEG:g}°)",
+                     "yes" if n_ok == len(sel) else ("mostly" if n_ok >= 0.8 * len(sel) else "no"),
+                     f"{n_ok} of {len(sel)} runs with a_c ≥ {ALIGN_MIN_AC:g} ({vertical} vertical); "
+                     f"largest offset {float(off.max()):.0f}°"))
+    else:
+        rows.append((f"fabric direction along a principal stress (within {ALIGN_DEG:g}°)",
+                     "n/a (not enough data)", f"no run with a_c ≥ {ALIGN_MIN_AC:g}"))
+    a = runs["A"].dropna()
+    rows.append(("largest normal forces vertical (A > 0)",
+                 ("yes" if (a > 0).all() else "no") if len(a) else "n/a (not enough data)",
+                 f"A > 0 in {int((a > 0).sum())} of {len(a)} runs"))
+    rows.append(("P(f_n) widens with b (std of f_n/⟨f_n⟩)", *_trend(groups, "fn_relative_std", +1)))
+    rows.append(("more weak contacts (f_n < 0.2⟨f_n⟩) with b",
+                 *_trend(groups, "weak_contact_fraction", +1)))
+    ok = runs.dropna(subset=["A", "K"])
+    if len(ok):
+        dev = ok["K"] - measures.k_isotropic_theory(ok["A"])
+        per_mu = {mu: float(d.mean()) for mu, d in dev.groupby(ok["mu"])}
+        holds = [mu for mu, d in dev.abs().groupby(ok["mu"]) if d.mean() < ISOTROPIC_TOL]
+        rows.append(("isotropic relation K = (1 − A/2)/(1 + A/2) holds "
+                     f"(mean |K − K_iso| < {ISOTROPIC_TOL:g})",
+                     ("at μ = " + ", ".join(f"{mu:g}" for mu in holds)) if holds else "nowhere",
+                     "mean K − K_iso per μ: "
+                     + ", ".join(f"μ={mu:g}: {d:+.3f}" for mu, d in sorted(per_mu.items()))))
+    return rows
+
+
+#: The paper's figures, what it says they show, and which figure of ours shows the same quantity.
+PAPER_FIGURES = (
+    ("Fig. 3", "ν against b, per μ", "nu_vs_b",
+     "ν falls with b for every μ; at μ = 0.08 it levels off near 0.83", "ν falls as b grows"),
+    ("Fig. 4", "Z against b, per μ", "Z_vs_b",
+     "Z falls with b for every μ; at μ = 0.08 near 3.9", "Z falls as b grows"),
+    ("Fig. 5", "ν against Z, every run", "nu_vs_Z",
+     "ν grows with Z, all runs on one curve", "ν against Z collapses onto one curve"),
+    ("Fig. 6", "contact-normal fabric at (μ, b) = (0.08, 0.02), (0.36, 0.05), (0.70, 0.15)",
+     "fabric_polar", "nearly isotropic at μ = 0.08; anisotropy grows with μ and b, along the "
+     "principal stresses", "fabric anisotropy a_c grows with μ (most isotropic at the smallest μ)"),
+    ("Fig. 7", "K against b, per μ", "K_vs_b", "K falls with b", "K falls as b grows"),
+    ("Fig. 8", "f_n(θ)/⟨f_n⟩ at μ = 0.36 with 1 − A cos 2θ", ("fn_angular", "A_vs_b"),
+     "A grows with b; largest forces at 90°, smallest at 0°", "A grows with b"),
+    ("Fig. 9", "K against A, every run", "K_vs_A",
+     "K = −1.391·A + 0.997 (R² = 0.989), off the isotropic curve", None),
+    ("Fig. 10", "P(f_n/⟨f_n⟩) at μ = 0.36", "pfn",
+     "widens with b; more weak contacts with b", "P(f_n) widens with b (std of f_n/⟨f_n⟩)"),
+)
+
+
+def seed_scatter_markdown(groups, reference, label) -> list[str]:
+    """Each point of this sweep against the same (μ, b) of ``reference`` (mean ± std)."""
+    lines = [f"## Against the seed scatter ({label})", "",
+             "Each point here beside the same (μ, b) in the reference sweep: its mean ± sample std "
+             "over seeds, and (ours − mean)/std. |z| > 2 is outside the seed scatter.", "",
+             "| μ | b | ν ours | ν ref | z | Z ours | Z ref | z | K ours | K ref | z | A ours | A ref | z |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    ref = reference.set_index(["mu", "b"])
+    for _, g in groups.sort_values(["mu", "b"]).iterrows():
+        key = (g["mu"], g["b"])
+        if key not in ref.index:
+            continue
+        r = ref.loc[key]
+        cells = []
+        for q, d in (("volume_fraction", 4), ("coordination_number", 3), ("K", 3), ("A", 3)):
+            ours, m, sd = g[f"{q}_mean"], r[f"{q}_mean"], r[f"{q}_std"]
+            z = (ours - m) / sd if math.isfinite(sd) and sd > 0 else math.nan
+            cells += [_fmt(ours, d), f"{_fmt(m, d)} ± {_fmt(sd, d)}", _fmt(z, 1)]
+        lines.append(f"| {g['mu']:g} | {g['b']:g} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def _fmt(x, digits=3):
     return "n/a" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
 
@@ -279,7 +391,7 @@ def _diff(ours, paper, digits=3):
     return "n/a" if not math.isfinite(ours) else f"{ours - paper:+.{digits}f}"
 
 
-def comparison_markdown(runs, groups, skipped) -> str:
+def comparison_markdown(runs, groups, skipped, reference=None, reference_label="reference") -> str:
     """Text of comparison.md: paper values beside ours, then trend checks."""
     good = runs[runs["error"] == ""]
     lines = ["# Comparison with the paper", "",
@@ -319,9 +431,22 @@ def comparison_markdown(runs, groups, skipped) -> str:
     lines += ["", "Isotropic theory for comparison: K = (1 − A/2)/(1 + A/2) "
               "(slope −1 and intercept 1 at A = 0).", ""]
 
+    checks = trends(groups, good) + more_trends(groups, good)
     lines += ["## Qualitative trends", "", "| check | result | detail |", "|---|---|---|"]
-    for check, result, detail in trends(groups, good):
+    for check, result, detail in checks:
         lines.append(f"| {check} | {result} | {detail} |")
+
+    result = {check: res for check, res, _ in checks}
+    lines += ["", "## The paper's figures and ours", "",
+              "| paper | quantity | the paper says | ours | check |", "|---|---|---|---|---|"]
+    for fig, quantity, ours, says, check in PAPER_FIGURES:
+        res = (result.get(check, "n/a") if check else
+               f"α = {_fmt(alpha)}, β = {_fmt(beta)}, R² = {_fmt(r2)}")
+        links = ", ".join(f"[{f}](figures/{f}.png)" for f in ((ours,) if isinstance(ours, str) else ours))
+        lines.append(f"| {fig} | {quantity} | {says} | {links} | {res} |")
+    lines.append("")
+    if reference is not None and len(reference):
+        lines += seed_scatter_markdown(groups, reference, reference_label)
 
     if len(groups):
         lines += ["", "## Per-(μ, b) means", "",
@@ -342,16 +467,19 @@ def comparison_markdown(runs, groups, skipped) -> str:
 # --------------------------------------------------------------------------
 
 def write_figures(sweep: Path, runs, groups, analyses, formats=FORMATS,
-                  fabric_pairs=DEFAULT_FABRIC_PAIRS, mu_ref=REFERENCE_MU) -> list[Path]:
+                  fabric_pairs=DEFAULT_FABRIC_PAIRS, mu_ref=REFERENCE_MU,
+                  reference=None, reference_label=None) -> list[Path]:
     from . import figures
 
     out = sweep / "figures"
     good = runs[runs["error"] == ""]
     w = []
+    band = dict(band=reference, band_label=reference_label)
     w += figures.sweep_vs_b(groups, "volume_fraction", "volume fraction ν [–]",
-                            out / "nu_vs_b", formats)
+                            out / "nu_vs_b", formats, **band)
     w += figures.sweep_vs_b(groups, "coordination_number",
-                            "coordination number Z (no rattlers) [–]", out / "Z_vs_b", formats)
+                            "coordination number Z (no rattlers) [–]", out / "Z_vs_b", formats,
+                            **band)
     w += figures.sweep_nu_vs_z(good, nu_z_fit(good), out / "nu_vs_Z", formats)
 
     curves = []
@@ -363,7 +491,9 @@ def write_figures(sweep: Path, runs, groups, analyses, formats=FORMATS,
                        _mean_curve([h["relative_density"] for h in hists])))
     w += figures.sweep_fabric_polar(curves, out / "fabric_polar", formats)
 
-    w += figures.sweep_vs_b(groups, "K", "K = σ_h/σ_v [–]", out / "K_vs_b", formats)
+    w += figures.sweep_vs_b(groups, "K", "K = σ_h/σ_v [–]", out / "K_vs_b", formats, **band)
+    w += figures.sweep_vs_b(groups, "A", "normal-force anisotropy A [–]", out / "A_vs_b",
+                            formats, **band)
 
     mu = reference_mu(good, mu_ref)
     fn_series, pfn_series = [], []
@@ -382,11 +512,28 @@ def write_figures(sweep: Path, runs, groups, analyses, formats=FORMATS,
     return w
 
 
+def reference_groups(reference_dir):
+    """Per-(μ, b) means and stds of another sweep (say the same points over seeds), and its label."""
+    ref_runs, _ = collect(reference_dir, run_figures=False)
+    ref_runs = ref_runs[ref_runs["error"] == ""]
+    n = ref_runs["n"].dropna().unique()
+    seeds = ref_runs.groupby(["mu", "b"]).size()
+    label = (f"{Path(reference_dir).name}: " + (f"{int(n[0]):,} disks, " if len(n) == 1 else "")
+             + f"±1 std over {int(seeds.min())}" + (f"–{int(seeds.max())}" if seeds.max() != seeds.min() else "")
+             + " seeds")
+    return group_means(ref_runs), label
+
+
 def aggregate(sweep_dir, force=False, run_figures=True, strict=False,
               formats=FORMATS, fabric_pairs=DEFAULT_FABRIC_PAIRS,
-              mu_ref=REFERENCE_MU) -> dict:
-    """Analyse all runs below ``sweep_dir`` and write the sweep outputs."""
+              mu_ref=REFERENCE_MU, reference=None) -> dict:
+    """Analyse all runs below ``sweep_dir`` and write the sweep outputs.
+
+    ``reference``: another sweep folder (runs or published); its per-(μ, b) seed scatter is
+    drawn behind the ν, Z, K and A figures and compared point by point in comparison.md.
+    """
     sweep = Path(sweep_dir)
+    ref, ref_label = reference_groups(reference) if reference else (None, None)
     runs, analyses = collect(sweep, force=force, run_figures=run_figures, strict=strict)
     good = runs[runs["error"] == ""]
     if good.empty:
@@ -396,7 +543,9 @@ def aggregate(sweep_dir, force=False, run_figures=True, strict=False,
     groups = group_means(good)
     io.write_csv(sweep / SUMMARY_CSV, runs)
     io.write_csv(sweep / GROUPED_CSV, groups)
-    figs = write_figures(sweep, runs, groups, analyses, formats, fabric_pairs, mu_ref)
-    io.write_text(sweep / COMPARISON_MD, comparison_markdown(runs, groups, skipped))
+    figs = write_figures(sweep, runs, groups, analyses, formats, fabric_pairs, mu_ref,
+                         ref, ref_label)
+    io.write_text(sweep / COMPARISON_MD, comparison_markdown(runs, groups, skipped, ref,
+                                                             ref_label or "reference"))
     return {"runs": runs, "groups": groups, "figures": figs,
             "n_runs": len(good), "n_skipped": len(skipped)}

@@ -248,16 +248,28 @@ def run_packing(particles: pd.DataFrame, contacts: pd.DataFrame, backbone_ids,
 # --------------------------------------------------------------------------
 
 def sweep_vs_b(groups: pd.DataFrame, quantity: str, ylabel: str, stem,
-               formats=("png", "pdf"), theory=None):
+               formats=("png", "pdf"), theory=None, band=None, band_label=None):
     """``quantity`` against b, one curve per μ (mean ± std over seeds).
 
-    ``groups`` has columns mu, b, <quantity>_mean, <quantity>_std.
+    ``groups`` has columns mu, b, <quantity>_mean, <quantity>_std. ``band``, grouped the same
+    way (another sweep, e.g. the same points over seeds in smaller boxes), is drawn behind
+    each μ as a shaded mean ± 1 std with a thin dashed mean, labelled ``band_label``.
     """
     fig, ax = plt.subplots(figsize=(5.5, 4))
     mean, std = f"{quantity}_mean", f"{quantity}_std"
     drawn = False
-    mus = sorted(groups["mu"].unique()) if len(groups) else []
-    colour = _colours(mus, "plasma")
+    mus = sorted(set(groups["mu"].unique()) if len(groups) else set())
+    band_mus = sorted(band["mu"].unique()) if band is not None and len(band) else []
+    colour = _colours(sorted(set(mus) | set(band_mus)), "plasma")
+    for mu in band_mus:
+        g = band[(band["mu"] == mu) & np.isfinite(band[mean])].sort_values("b")
+        if g.empty:
+            continue
+        sd = g[std].fillna(0.0)
+        ax.fill_between(g["b"], g[mean] - sd, g[mean] + sd, color=colour[mu], alpha=0.18, lw=0)
+        ax.plot(g["b"], g[mean], "--", lw=0.8, color=colour[mu])
+    if band_mus and band_label:
+        ax.fill_between([], [], [], color="0.5", alpha=0.25, lw=0, label=band_label)
     for mu in mus:
         g = groups[(groups["mu"] == mu) & np.isfinite(groups[mean])].sort_values("b")
         if g.empty:

@@ -535,3 +535,33 @@ def test_size_study_groups_by_number_of_disks_and_counts_a_run_once(tmp_path):
     md = (tmp_path / "out" / "size.md").read_text()
     assert "| 196 | 1 |" in md and "| 64 | 2 |" in md
     assert main(["size", str(tmp_path / "out"), str(a), "--b", "0.3"]) == 2
+
+
+def test_pfn_relative_std_of_an_exponential_is_one():
+    rng = np.random.default_rng(3)
+    f = rng.exponential(2.5, 200_000)
+    assert aggregate.pfn_relative_std(measures.pfn(f)) == pytest.approx(1.0, abs=0.01)
+    g = rng.normal(1.0, 0.3, 200_000).clip(0)
+    assert aggregate.pfn_relative_std(measures.pfn(g)) == pytest.approx(np.std(g / g.mean()), abs=0.01)
+
+
+def test_comparison_with_the_paper_figures_and_a_seed_scatter(tmp_path):
+    sweep, seeds = tmp_path / "full", tmp_path / "seeds"
+    synthetic.write_sweep(sweep, bs=(0.0, 0.15), mus=(0.08, 0.36), **SMALL)
+    synthetic.write_sweep(seeds, bs=(0.0, 0.15), mus=(0.08, 0.36), seeds=(0, 1, 2), **SMALL)
+    assert main(["aggregate", str(sweep), "--no-run-figures", "--reference", str(seeds)]) == 0
+    md = (sweep / "comparison.md").read_text()
+    for fig in range(3, 11):
+        assert f"| Fig. {fig} |" in md
+    for check in ("fabric direction along a principal stress", "P(f_n) widens with b",
+                  "isotropic relation K = (1 − A/2)/(1 + A/2) holds", "(figures/A_vs_b.png)"):
+        assert check in md
+    assert "## Against the seed scatter (seeds: 100 disks, ±1 std over 3 seeds)" in md
+    section = md.split("## Against the seed scatter")[1].split("## Per-")[0]
+    rows = [l.split(" | ") for l in section.splitlines() if l.startswith("| 0.")]
+    assert len(rows) == 4
+    # the synthetic model gives each point one value whatever the seed, up to its random forces:
+    # ours falls inside the reference's scatter
+    z = np.array([float(r[i].strip(" |")) for r in rows for i in (4, 7, 10, 13)])
+    assert np.all(np.abs(z[np.isfinite(z)]) < 3)
+    assert not (seeds / "summary.csv").exists()  # the reference is read, never written
