@@ -211,3 +211,33 @@ def test_standin_offers_the_seam():
     assert s.walls["left"]["fx"] == pytest.approx(-s.walls["right"]["fx"]) and s.walls["left"]["fx"] < 0
     assert snapshot.unbalanced_force(s, dyn.gravity) < 1e-3
     assert eng.snapshot(contacts=False).contacts is None
+
+
+def test_equilibrium_none_exports_each_state_when_its_phase_is_steady(base, tmp_path):
+    s = straight_run(tmp_path / "none", equilibrium="none")
+    assert set(s["phases"]) == {"deposition", "compression"} and s["converged"] and s["finished"]
+    history = pd.read_csv(tmp_path / "none" / "history.csv")
+    assert list(dict.fromkeys(history["phase"])) == ["deposition", "compression"]
+    dep = read_summary(tmp_path / "none" / "deposited")
+    assert set(dep["phases"]) == {"deposition"} and dep["equilibrium"] == "none"
+    # deposition itself is the same phase either way, step for step
+    assert dep["phases"]["deposition"] == base[1]["phases"]["deposition"]
+    assert s["steps"] < base[1]["steps"]
+    with pytest.raises(params.ParameterError, match="equilibrium='static' must be whole_force or none"):
+        run_params(tmp_path, equilibrium="static")
+
+
+def test_a_checkpoint_from_before_a_new_parameter_resumes_as_its_default(tmp_path):
+    p = stopped_after_deposition(tmp_path)
+    state_file = os.path.join(str(tmp_path), "checkpoint", "state.json")
+    with open(state_file) as f:
+        state = json.load(f)
+    del state["params"]["equilibrium"]  # written before the parameter existed
+    with open(state_file, "w") as f:
+        json.dump(state, f)
+    assert protocol.main_run(p, str(tmp_path)) == 0
+    assert read_summary(tmp_path)["finished"]
+    q = stopped_after_deposition(tmp_path / "third")
+    with open(os.path.join(str(tmp_path / "third"), "checkpoint", "state.json")) as f:
+        assert json.load(f)["params"]["equilibrium"] == "whole_force"
+    assert protocol.main_run(dict(q, equilibrium="none"), str(tmp_path / "third")) == 2

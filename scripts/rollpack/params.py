@@ -46,6 +46,9 @@ DEFAULTS = dict(
     sigma_tol=0.01,             # top-wall stress within this fraction of sigma_v
     max_phase_time=5.0,         # simulated seconds after which a phase gives up (converged = false)
     servo_speed=0.05,           # fastest speed of the top-wall servo [m/s]
+    equilibrium="whole_force",  # how the exported states are made static: whole_force (an equilibrium
+                                # phase after deposition and after compression, damping the whole force)
+                                # | none (the paper as written: damping spares gravity to the end)
     engine="native",            # native (rollpack's C++ engine) | yade (Debian's YADE) | standin (tests only)
     threads=1,                  # native engine: OpenMP threads (a fixed count always gives the same result)
     neighbour_skin=-0.5,        # native engine: Verlet skin [m] (negative: fraction of the smallest radius)
@@ -131,6 +134,7 @@ RULES = [
     ("threads", lambda p: p["threads"] >= 1, "must be >= 1"),
     ("neighbour_skin", lambda p: p["neighbour_skin"] != 0, "must be nonzero"),
     ("native_rotation", lambda p: p["native_rotation"] in ("quaternion", "angle"), "must be quaternion or angle"),
+    ("equilibrium", lambda p: p["equilibrium"] in ("whole_force", "none"), "must be whole_force or none"),
     ("verlet_dist", lambda p: p["verlet_dist"] != 0, "must be nonzero"),
 ]
 

@@ -10,7 +10,9 @@ placement -> deposition -> deposition_equilibrium -> [export deposited/]
   disk rest with its contact forces anywhere in a +-20 % band around its weight
   (YADE settles near 1.25 m*g), so the floor can carry up to 25 % more than the
   packing weighs; with the whole force damped, rest means static equilibrium.
-  The exported states are those equilibria.
+  The exported states are those equilibria. With equilibrium=none (the paper as
+  written) there are no such phases: each state is exported as soon as its phase
+  is steady, damping sparing gravity to the end.
 * compression: the top wall starts where the highest disk just touches it and
   is moved by a servo (engine.start_top_servo) that holds the force on it at
   F = sigma_v*width, approaching at most servo_speed; gravity stays on; until
@@ -32,7 +34,7 @@ from . import engines, export
 from . import snapshot as snap
 from .faults import maybe_die
 from .model import CheckpointMismatch, ContactModel, Dynamics
-from .params import box_size, mean_disk_area
+from .params import DEFAULTS, box_size, mean_disk_area
 from .placement import number_by_column, place_disks
 from .runfolder import RunFolder, provenance
 from .steady import SteadyState
@@ -125,6 +127,12 @@ class Protocol:
 
     # -- running -------------------------------------------------------------------
 
+    def phases(self) -> tuple:
+        """This run's phases: PHASES, without the equilibrium ones for equilibrium=none."""
+        if self.p.get("equilibrium", "whole_force") == "none":
+            return tuple(ph for ph in PHASES if not ph.endswith("_equilibrium"))
+        return PHASES
+
     def run(self) -> dict:
         while self.state["phase"] != "done":
             self.run_phase()
@@ -178,10 +186,11 @@ class Protocol:
                                         time=eng.time - self.state["phase_t0"], converged=bool(converged))
         log(f"{ph} {'steady' if converged else 'NOT steady (max_phase_time reached)'} after "
             f"{self.state['phases'][ph]['steps']} steps, {self.state['phases'][ph]['time']:.4f} s simulated")
-        if ph == "deposition_equilibrium":
+        phases = self.phases()
+        if ph == [q for q in phases if q.startswith("deposition")][-1]:
             self.export(os.path.join(self.folder.path, "deposited"), final=False)
-        nxt = PHASES.index(ph) + 1
-        self.state.update(phase=PHASES[nxt] if nxt < len(PHASES) else "done", entered=False)
+        nxt = phases.index(ph) + 1
+        self.state.update(phase=phases[nxt] if nxt < len(phases) else "done", entered=False)
         self.checkpoint()
 
     def progress(self, m: dict, sigma_ok: bool) -> None:
@@ -272,8 +281,9 @@ def main_run(p: dict, out: str) -> int:
     if ck is not None:
         state, scene = ck
         recorded = state.get("params") or {}
+        # a parameter added after the checkpoint was written ran as its default does
         diff = sorted(k for k in set(recorded) | set(p)
-                      if k not in OPERATIONAL and recorded.get(k) != p.get(k))
+                      if k not in OPERATIONAL and recorded.get(k, DEFAULTS.get(k)) != p.get(k))
         if diff:
             log(f"error: {out} holds a run with other parameters ({', '.join(diff)}); use another folder")
             return 2
