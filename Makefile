@@ -18,10 +18,10 @@ TABLE   ?= params/smoke.table
 SWEEP   ?= runs/$(basename $(notdir $(TABLE)))
 JOBS    ?= $(shell nproc)
 
-.PHONY: setup test run pack analyze sweep sweep-slurm paper seeds size bench bench-quick clean help
+.PHONY: setup test run pack analyze sweep sweep-slurm paper seeds size choices bench bench-quick clean help
 
 help:
-	@echo "make setup | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | size | bench | bench-quick"
+	@echo "make setup | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | size | choices | bench | bench-quick"
 
 # install whichever of the Debian packages $(1) are missing, with apt-get as root or through sudo
 define apt_install
@@ -105,9 +105,16 @@ paper: setup
 seeds: setup
 	$(call study,params/seeds.table,seeds)
 
-# one (b, mu) at 1,000 to 19,186 disks, over seeds (params/size.table)
+# one (b, mu) at 1,000 to 19,186 disks, over seeds (params/size.table), with the full-size seed 1
+# of docs/paper/ when it is there
 size: setup
 	$(call study,params/size.table,size)
+	$(PY) -m postproc size docs/size docs/size $(if $(wildcard docs/paper/summary.csv),docs/paper)
+
+# the protocol's open choices, one at a time, against docs/seeds/'s runs (params/choices.table)
+choices: setup
+	$(call study,params/choices.table,choices)
+	$(PY) -m postproc choices docs/choices docs/choices $(if $(wildcard docs/seeds/summary.csv),docs/seeds)
 
 # benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv), on the native
 # engine, YADE and Debian's LAMMPS (the outside reference; GNU time measures peak RSS).

@@ -28,6 +28,10 @@ Post-processing of rollpack 2-D DEM runs.
   size OUT_DIR DIR...  one (b, mu) against the number of disks, over the
                        runs below the DIRs: OUT_DIR/size.csv, size.md,
                        figures/size.png
+  choices OUT_DIR DIR...
+                       runs that differ from the study's protocol in a choice
+                       (servo speed, steady tolerances, equilibrium phases, dt)
+                       against those that do not: OUT_DIR/choices.csv, .md
   compare-engines DIR  the runs below DIR grouped by (b, mu) and engine: mean
                        and standard error over seeds of nu, Z, K, A per engine
                        and their difference in units of its standard error
@@ -37,7 +41,7 @@ Post-processing of rollpack 2-D DEM runs.
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="postproc", description=DESCRIPTION,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest="command", metavar="{analyze,aggregate,publish,size,compare-engines}")
+    sub = p.add_subparsers(dest="command", metavar="{analyze,aggregate,publish,size,choices,compare-engines}")
     sub.required = True
 
     a = sub.add_parser("analyze", help="analyse run folder(s)",
@@ -80,6 +84,11 @@ def _parser() -> argparse.ArgumentParser:
     z.add_argument("dirs", nargs="+", metavar="DIR")
     z.add_argument("--b", type=float, default=0.05, help="rolling coefficient b (default 0.05)")
     z.add_argument("--mu", type=float, default=0.36, help="friction coefficient (default 0.36)")
+    ch = sub.add_parser("choices", help="what each protocol choice moves",
+                        description="Group the runs below the DIRs by (n, b, mu) and protocol "
+                                    "variant; write OUT_DIR/choices.csv and choices.md.")
+    ch.add_argument("out_dir", metavar="OUT_DIR")
+    ch.add_argument("dirs", nargs="+", metavar="DIR")
     for sp in (g, pb):
         sp.add_argument("--reference", metavar="DIR",
                         help="another sweep (runs or published, e.g. docs/seeds): its seed "
@@ -113,6 +122,12 @@ def main(argv=None) -> int:
         if args.command == "compare-engines":
             from .compare_engines import main as compare_main
             return compare_main(args.sweep_dir, args.out)
+        if args.command == "choices":
+            from .choices import choices_study
+
+            table = choices_study(args.out_dir, args.dirs)
+            print(f"{args.out_dir}: {len(table)} (n, b, mu, variant) groups")
+            return 0
         if args.command == "size":
             from .size import size_study
 

@@ -565,3 +565,27 @@ def test_comparison_with_the_paper_figures_and_a_seed_scatter(tmp_path):
     z = np.array([float(r[i].strip(" |")) for r in rows for i in (4, 7, 10, 13)])
     assert np.all(np.abs(z[np.isfinite(z)]) < 3)
     assert not (seeds / "summary.csv").exists()  # the reference is read, never written
+
+
+def test_choices_sets_each_protocol_variant_beside_the_defaults(tmp_path):
+    def run(path, nu, seed, **protocol):
+        synthetic.write_run(path, b=0.05, mu=0.36, seed=seed, nu=nu, **SMALL)
+        s = json.loads((path / "summary.json").read_text())
+        s.update(dict(servo_speed=0.05, dt=5e-7, equilibrium="whole_force"), **protocol)
+        (path / "summary.json").write_text(json.dumps(s))
+    for seed in (0, 1, 2):
+        run(tmp_path / "base" / f"s{seed}", 0.80, seed)
+        run(tmp_path / "slow" / f"s{seed}", 0.78, seed, servo_speed=0.01)
+        run(tmp_path / "none" / f"s{seed}", 0.80, seed, equilibrium="none")
+    assert main(["choices", str(tmp_path / "out"), str(tmp_path / "base"), str(tmp_path / "slow"),
+                 str(tmp_path / "none")]) == 0
+    t = pd.read_csv(tmp_path / "out" / "choices.csv").set_index("variant")
+    assert list(t.index) == ["defaults", "equilibrium=none", "servo_speed=0.01"]
+    assert (t["n_runs"] == 3).all()
+    nu = {v: np.mean([analyze.load_analysis(tmp_path / d / f"s{s}")["volume_fraction"]
+                      for s in (0, 1, 2)]) for v, d in (("defaults", "base"), ("servo_speed=0.01", "slow"))}
+    assert t.loc["servo_speed=0.01", "volume_fraction_diff"] == pytest.approx(nu["servo_speed=0.01"] - nu["defaults"])
+    assert t.loc["servo_speed=0.01", "volume_fraction_diff"] == pytest.approx(-0.02, abs=0.005)
+    assert math.isnan(t.loc["defaults"].get("volume_fraction_diff", math.nan))
+    md = (tmp_path / "out" / "choices.md").read_text()
+    assert "| servo_speed=0.01 | 3 |" in md and "σ)" in md
