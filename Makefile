@@ -88,10 +88,12 @@ sweep-slurm: setup
 # The study's sweeps: run a table into runs/<name>/ (interrupted, it resumes where it stopped: run
 # it again), then publish its small outputs (each run's summary.json and analysis.json, the
 # aggregated tables, comparison.md, figures) in docs/<name>/ (docs/<name>-<engine>/ for an engine
-# other than native), the sweep's status kept. Publishing works on a sweep in progress too.
+# other than native), the sweep's status kept. Publishing works on a sweep in progress too, and
+# rows published there already are not run again (a fresh checkout resumes from what was committed).
 # $(3): more options of postproc publish.
 define study
-	@$(PY) scripts/sweep.py $(1) runs/$(2) --jobs $(JOBS) --engine $(ENGINE); status=$$?; \
+	@$(PY) scripts/sweep.py $(1) runs/$(2) --jobs $(JOBS) --engine $(ENGINE) \
+	  --published docs/$(2)$(if $(filter-out native,$(ENGINE)),-$(ENGINE)); status=$$?; \
 	$(PY) -m postproc publish runs/$(2) docs/$(2)$(if $(filter-out native,$(ENGINE)),-$(ENGINE)) $(3) || exit 1; \
 	exit $$status
 endef

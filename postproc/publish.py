@@ -7,9 +7,10 @@ DOCS_DIR/<run>/, then aggregates DOCS_DIR itself: ``summary.csv``, ``summary_gro
 whoever has DOCS_DIR can redraw and recheck them exactly as they are committed. The raw exports
 (particles, contacts, history, checkpoints: hundreds of MB at full size) stay in SWEEP_DIR.
 
-Runs still running or unfinished (no ``analysis.json`` yet, because aggregate has not seen them
-finished) are left out; publishing again adds them. A run published earlier and missing from
-SWEEP_DIR now is kept and reported, never deleted.
+Runs still running or unfinished (no ``summary.json`` yet) are left out; publishing again adds
+them. A run published earlier and missing from SWEEP_DIR now (another machine's, or a checkout's
+before this one) is kept and reported, never deleted; with nothing new, DOCS_DIR is aggregated
+again as it is.
 """
 from __future__ import annotations
 
@@ -35,9 +36,11 @@ def publish(sweep_dir, docs_dir, **aggregate_options) -> dict:
     if sweep.resolve() == docs.resolve():
         raise PostprocError(f"{docs}: publishing a sweep into itself")
     # Analyses first, so every run has a fresh analysis.json (no per-run figures: not published).
-    aggregate.collect(sweep, run_figures=False)
+    runs = aggregate.find_runs(sweep)
+    if runs:
+        aggregate.collect(sweep, run_figures=False)
     published = []
-    for run in aggregate.find_runs(sweep):
+    for run in runs:
         if not (run / analyze.ANALYSIS_FILE).is_file():
             continue
         name = run.relative_to(sweep)
@@ -46,9 +49,10 @@ def publish(sweep_dir, docs_dir, **aggregate_options) -> dict:
                 if (run / sub / f).is_file():
                     _copy(run / sub / f, docs / name / sub / f)
         published.append(name.as_posix())
-    if not published:
-        raise PostprocError(f"{sweep}: no finished run to publish")
-    present = {p.relative_to(docs).as_posix() for p in aggregate.find_runs(docs)}
+    present = ({p.relative_to(docs).as_posix() for p in aggregate.find_runs(docs)}
+               if docs.is_dir() else set())
+    if not published and not present:
+        raise PostprocError(f"{sweep}: no finished run to publish, and none published in {docs}")
     kept = sorted(present - set(published))
     for name in kept:
         print(f"postproc: note: {docs / name} is published but not in {sweep}; kept",

@@ -27,7 +27,9 @@
   ``--runner yade-batch`` runs the same pending table through yade-batch
   instead (YADE's batch runner: one thread per job, its own logs in the same
   place); the '!' columns of a table are for yade-batch only.
-* Rows whose folder holds a finished run are skipped; interrupted rows resume
+* Rows whose folder holds a finished run are skipped (and, with ``--published
+  DIR``, rows finished and published in DIR/<row name>/ by ``postproc publish``:
+  what a sweep spanning several machines or checkouts has committed); interrupted rows resume
   from their checkpoints; a row that fails (say, an invalid value) is reported
   at the end with its log and does not stop the others.
 * Ctrl-C (SIGINT), SIGTERM or SIGHUP stops the running rows (their process
@@ -126,7 +128,7 @@ def finished(folder: str) -> bool:
         return False
 
 
-def pending_table(t: tables.Table, sweep: str, engine: str = None) -> tuple:
+def pending_table(t: tables.Table, sweep: str, engine: str = None, published: str = None) -> tuple:
     """Write SWEEP_DIR/.pending.table: the rows still to run, each with its out folder
     (values as written, '=' resolved, so a row never depends on one that is not there) and,
     when the table has no engine column, `engine`. Row k of `todo` is at line k + 2 of it."""
@@ -135,7 +137,8 @@ def pending_table(t: tables.Table, sweep: str, engine: str = None) -> tuple:
     todo, done = [], []
     for row in t.rows:
         name = row_name(row, engine)
-        (done if finished(os.path.join(sweep, name)) else todo).append((row.line, name, row))
+        is_done = finished(os.path.join(sweep, name)) or (published and finished(os.path.join(published, name)))
+        (done if is_done else todo).append((row.line, name, row))
     names = [n for _, n, _ in todo + done]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
@@ -308,6 +311,9 @@ def main(argv=None) -> int:
                     help="own: scripts/pack.py subprocesses, no YADE needed (default); yade-batch: YADE's runner")
     ap.add_argument("--check", action="store_true", help="only validate the table")
     ap.add_argument("--no-aggregate", action="store_true")
+    ap.add_argument("--published", metavar="DIR",
+                    help="rows already finished and published there (postproc publish: DIR/<row>/summary.json) "
+                         "are done too: a sweep spanning machines resumes from its committed results")
     ap.add_argument("--report", action="store_true",
                     help="run nothing: report finished and failed rows, then aggregate (the SLURM aggregation job)")
     a = ap.parse_args(argv)
@@ -326,7 +332,7 @@ def main(argv=None) -> int:
     logs = os.path.join(sweep, "logs")
     try:
         os.makedirs(logs, exist_ok=True)
-        path, todo, done = pending_table(t, sweep, a.engine)
+        path, todo, done = pending_table(t, sweep, a.engine, a.published)
     except TableError as e:
         print(f"sweep: error: {e}", file=sys.stderr)
         return 2
@@ -374,7 +380,8 @@ def main(argv=None) -> int:
         log = os.path.join(logs, name + ".log")
         print(f"sweep: FAILED row at {a.table}:{k} ({name}): {last_error(log)}\n       log: {log}", flush=True)
     print(f"sweep: {len(rows) - len(failed)} of {len(rows)} rows finished", flush=True)
-    if not a.no_aggregate and len(rows) > len(failed):
+    here = [n for _, n, _ in todo + done if finished(os.path.join(sweep, n))]
+    if not a.no_aggregate and here:
         subprocess.run([PY, "-m", "postproc", "aggregate", sweep], cwd=ROOT)
     return 1 if failed else 0
 

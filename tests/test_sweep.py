@@ -157,3 +157,32 @@ def test_a_signal_stops_the_running_rows_and_says_how_to_resume(tmp_path):
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:] + logs_of(out)
     assert "0 finished already, 2 to run" in r.stdout and "2 of 2 rows finished" in r.stdout
     assert all(runs.summary(str(out / n))["finished"] for n in ROWS)
+
+
+def test_a_fresh_checkout_resumes_from_the_published_rows(tmp_path):
+    """What `make paper` does across sessions: runs/ is gone, docs/ holds the published rows;
+    only the rows missing there run, and publishing adds them beside the old ones."""
+    table = two_rows(tmp_path)
+    first = tmp_path / "first"
+    r = sweep(table, first, "--jobs", "2", "--no-aggregate")
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    docs = tmp_path / "docs"
+    gone = "b=0.1_mu=0.36_n=30_seed=1_dt=1e-06"
+    import shutil
+    shutil.rmtree(first / gone)  # as if this row had not finished before the machine stopped
+    p = subprocess.run([runs.PY, "-m", "postproc", "publish", str(first), str(docs)], cwd=runs.ROOT,
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert sorted(x.name for x in docs.iterdir() if x.is_dir() and x.name != "figures") == [
+        "b=0.0_mu=0.36_n=30_seed=1_dt=1e-06"]
+    fresh = tmp_path / "fresh"  # a new checkout: no runs/ at all
+    r = sweep(table, fresh, "--jobs", "2", "--published", docs)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "1 finished already, 1 to run" in r.stdout
+    assert sorted(x.name for x in fresh.iterdir() if (x / "summary.json").exists()) == [gone]
+    p = subprocess.run([runs.PY, "-m", "postproc", "publish", str(fresh), str(docs)], cwd=runs.ROOT,
+                       capture_output=True, text=True)
+    assert p.returncode == 0 and "is published but not in" in p.stderr, p.stderr
+    assert len(pd.read_csv(docs / "summary.csv")) == 2
+    r = sweep(table, tmp_path / "third", "--published", docs)
+    assert r.returncode == 0 and "2 finished already, 0 to run" in r.stdout, r.stdout + r.stderr
