@@ -241,3 +241,15 @@ def test_a_checkpoint_from_before_a_new_parameter_resumes_as_its_default(tmp_pat
     with open(os.path.join(str(tmp_path / "third"), "checkpoint", "state.json")) as f:
         assert json.load(f)["params"]["equilibrium"] == "whole_force"
     assert protocol.main_run(dict(q, equilibrium="none"), str(tmp_path / "third")) == 2
+
+
+def test_the_revision_recorded_is_the_code_that_ran_each_part(tmp_path, monkeypatch):
+    from rollpack import runfolder
+    monkeypatch.setattr(runfolder, "PROCESS_REVISION", "aaaa")
+    p = stopped_after_deposition(tmp_path)  # started (and stopped) by revision aaaa...
+    monkeypatch.setattr(runfolder, "PROCESS_REVISION", "bbbb")  # ...resumed after a new commit
+    assert protocol.main_run(p, str(tmp_path)) == 0
+    s = read_summary(tmp_path)
+    assert s["rollpack_revision"] == "aaaa" and s["rollpack_revisions"] == ["aaaa", "bbbb"]
+    s = straight_run(tmp_path / "straight")
+    assert s["rollpack_revisions"] == [s["rollpack_revision"]] == ["bbbb"]

@@ -36,6 +36,7 @@ from .faults import maybe_die
 from .model import CheckpointMismatch, ContactModel, Dynamics
 from .params import DEFAULTS, box_size, mean_disk_area
 from .placement import number_by_column, place_disks
+from . import runfolder
 from .runfolder import RunFolder, provenance
 from .steady import SteadyState
 
@@ -87,6 +88,7 @@ class Protocol:
         eng.add_wall("right", self.width)
         eng.start()
         self.engine = eng
+        self.state["revisions"] = [runfolder.PROCESS_REVISION]  # the code that starts the run
         filling = float(np.sum(np.pi * r * r)) / (self.width * self.box_height)
         log(f"placed {p['n']} disks in a {self.width * 1e3:.1f} x {self.box_height * 1e3:.1f} mm box "
             f"(filling {filling:.1%}) in {time.time() - t0:.1f} s")
@@ -98,6 +100,10 @@ class Protocol:
                                      f"this run asks for engine {self.p['engine']}")
         self.engine = engines.load(self.p["engine"], scene, self.model, self.dynamics, **self._engine_options())
         self.state = state
+        # a checkpoint from before revisions were kept: the code that started it is unknown
+        revs = self.state.setdefault("revisions", ["unknown (before rollpack recorded the start)"])
+        if revs[-1] != runfolder.PROCESS_REVISION:
+            revs.append(runfolder.PROCESS_REVISION)
         self.state["timings_before"] = state.get("timings_saved", {})
         self.steady.samples = [tuple(x) for x in state.get("steady", [])]
         log(f"resumed from checkpoint at step {self.engine.iter} (phase {state['phase']}, "
@@ -245,7 +251,7 @@ class Protocol:
                  seconds_in_kr_pass=self._timings().get("kr_pass", 0.0),
                  engine_seconds=self._timings(),
                  coordination_number_note="2M/N over all disks; rattler-free Z is post-processing's")
-        s.update(provenance(self.engine))
+        s.update(provenance(self.engine, self.state.get("revisions")))
         return s
 
     def _timings(self) -> dict:

@@ -89,8 +89,8 @@ class RunFolder:
                 os.remove(old)
 
 
-def provenance(engine) -> dict:
-    """The engine and its version, rollpack's git revision and the command that made the run."""
+def revision() -> str:
+    """rollpack's git revision now (``+modified`` with uncommitted changes to tracked files)."""
     try:
         rev = subprocess.run(["git", "-C", ROOT, "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=10).stdout.strip() or "unknown"
@@ -100,7 +100,22 @@ def provenance(engine) -> dict:
             rev += "+modified"
     except (OSError, subprocess.SubprocessError):
         rev = "unknown"
+    return rev
+
+
+#: the revision of the code this process runs: taken once, when it starts (the checkout may move on
+#: while a long run goes; the code the process imported does not)
+PROCESS_REVISION = revision()
+
+
+def provenance(engine, revisions=None) -> dict:
+    """The engine and its version, rollpack's git revision and the command that made the run.
+
+    ``revisions``: the revisions of every process that ran a part of it (a resumed run has
+    several), first the one that started it; rollpack_revision is that first one."""
+    revisions = list(revisions or [PROCESS_REVISION])
     return dict(engine=engine.name, engine_version=engine.version,
-                yade_version=engine.version if engine.name == "yade" else None, rollpack_revision=rev,
+                yade_version=engine.version if engine.name == "yade" else None,
+                rollpack_revision=revisions[0], rollpack_revisions=revisions,
                 command=" ".join([sys.executable] + sys.argv), yade_batch=os.environ.get("YADE_BATCH", ""),
                 omp_threads=os.environ.get("OMP_NUM_THREADS", ""), host=socket.gethostname())
