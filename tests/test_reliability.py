@@ -53,6 +53,7 @@ BAD_RUNS = [
     (["threads=1.5"], "parameter threads must be an integer"),
     (["neighbour_skin=0"], "parameter neighbour_skin=0 must be nonzero"),
     (["native_rotation=euler"], "parameter native_rotation='euler' must be quaternion or angle"),
+    (["equilibrium=static"], "parameter equilibrium='static' must be whole_force or none"),
     (["verlet_dist=0"], "parameter verlet_dist=0 must be nonzero"),
     (["out="], "parameter out must be a folder name"),
     (["d_max=5e-3", "d_min=4e-3", "n=500"], "cannot take n=500 disks"),
