@@ -267,7 +267,8 @@ def sweep_vs_b(groups: pd.DataFrame, quantity: str, ylabel: str, stem,
             continue
         sd = g[std].fillna(0.0)
         ax.fill_between(g["b"], g[mean] - sd, g[mean] + sd, color=colour[mu], alpha=0.18, lw=0)
-        ax.plot(g["b"], g[mean], "--", lw=0.8, color=colour[mu])
+        ax.plot(g["b"], g[mean], "--", lw=0.8, color=colour[mu],
+                label=None if mu in mus else f"μ = {mu:g} (reference only)")
     if band_mus and band_label:
         ax.fill_between([], [], [], color="0.5", alpha=0.25, lw=0, label=band_label)
     for mu in mus:
