@@ -324,9 +324,13 @@ def more_trends(groups, runs) -> list[tuple[str, str, str]]:
     rows.append(("largest normal forces vertical (A > 0)",
                  ("yes" if (a > 0).all() else "no") if len(a) else "n/a (not enough data)",
                  f"A > 0 in {int((a > 0).sum())} of {len(a)} runs"))
-    rows.append(("P(f_n) widens with b (std of f_n/⟨f_n⟩)", *_trend(groups, "fn_relative_std", +1)))
-    rows.append(("more weak contacts (f_n < 0.2⟨f_n⟩) with b",
-                 *_trend(groups, "weak_contact_fraction", +1)))
+    # the paper claims these for μ = 0.36 and 0.70, and finds P(f_n) insensitive to b at μ = 0.08
+    above = groups[groups["mu"] > PLATEAU_MU + 1e-9]
+    for check, col in (("P(f_n) widens with b at μ > 0.08 (std of f_n/⟨f_n⟩)", "fn_relative_std"),
+                       ("more weak contacts (f_n < 0.2⟨f_n⟩) with b at μ > 0.08", "weak_contact_fraction")):
+        result, _ = _trend(above, col, +1)
+        _, detail = _trend(groups, col, +1)
+        rows.append((check, result, detail))
     ok = runs.dropna(subset=["A", "K"])
     if len(ok):
         dev = ok["K"] - measures.k_isotropic_theory(ok["A"])
@@ -357,7 +361,8 @@ PAPER_FIGURES = (
     ("Fig. 9", "K against A, every run", "K_vs_A",
      "K = −1.391·A + 0.997 (R² = 0.989), off the isotropic curve", None),
     ("Fig. 10", "P(f_n/⟨f_n⟩) at μ = 0.36", "pfn",
-     "widens with b; more weak contacts with b", "P(f_n) widens with b (std of f_n/⟨f_n⟩)"),
+     "widens with b; more weak contacts with b (at μ = 0.08 insensitive to b)",
+     "P(f_n) widens with b at μ > 0.08 (std of f_n/⟨f_n⟩)"),
 )
 
 

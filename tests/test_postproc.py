@@ -553,7 +553,7 @@ def test_comparison_with_the_paper_figures_and_a_seed_scatter(tmp_path):
     md = (sweep / "comparison.md").read_text()
     for fig in range(3, 11):
         assert f"| Fig. {fig} |" in md
-    for check in ("fabric direction along a principal stress", "P(f_n) widens with b",
+    for check in ("fabric direction along a principal stress", "P(f_n) widens with b at μ > 0.08",
                   "isotropic relation K = (1 − A/2)/(1 + A/2) holds", "(figures/A_vs_b.png)"):
         assert check in md
     assert "## Against the seed scatter (seeds: 100 disks, ±1 std over 3 seeds)" in md
