@@ -91,10 +91,11 @@ sweep-slurm: setup
 # other than native), the sweep's status kept. Publishing works on a sweep in progress too, and
 # rows published there already are not run again (a fresh checkout resumes from what was committed).
 # $(3): more options of postproc publish.
+docs_of = docs/$(1)$(if $(filter-out native,$(ENGINE)),-$(ENGINE))
 define study
 	@$(PY) scripts/sweep.py $(1) runs/$(2) --jobs $(JOBS) --engine $(ENGINE) \
-	  --published docs/$(2)$(if $(filter-out native,$(ENGINE)),-$(ENGINE)); status=$$?; \
-	$(PY) -m postproc publish runs/$(2) docs/$(2)$(if $(filter-out native,$(ENGINE)),-$(ENGINE)) $(3) || exit 1; \
+	  --published $(call docs_of,$(2)); status=$$?; \
+	$(PY) -m postproc publish runs/$(2) $(call docs_of,$(2)) $(3) || exit 1; \
 	exit $$status
 endef
 

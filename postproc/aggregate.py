@@ -136,6 +136,27 @@ def collect(sweep_dir, force=False, run_figures=True, strict=False):
     return runs[ordered + ["error"]], analyses
 
 
+def collect_good(dirs) -> pd.DataFrame:
+    """The analysed runs below every folder of ``dirs`` (bad runs left out), one table, each
+    row with the folder it came from in ``source``."""
+    frames = []
+    for d in dirs:
+        runs, _ = collect(d, run_figures=False)
+        runs = runs[runs["error"] == ""].copy()
+        runs["source"] = str(d)
+        frames.append(runs)
+    return pd.concat(frames, ignore_index=True)
+
+
+def seed_stats(values) -> tuple[float, float, int]:
+    """Mean, standard error (sample std, ddof = 1, over √n; NaN below 2) and count of the finite
+    values."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    se = float(np.std(v, ddof=1) / math.sqrt(len(v))) if len(v) > 1 else math.nan
+    return (float(np.mean(v)) if len(v) else math.nan), se, len(v)
+
+
 def group_means(runs: pd.DataFrame) -> pd.DataFrame:
     """Mean, sample std and seed count of :data:`GROUPED` per (mu, b)."""
     cols = [c for c in GROUPED if c in runs.columns]
@@ -519,8 +540,7 @@ def write_figures(sweep: Path, runs, groups, analyses, formats=FORMATS,
 
 def reference_groups(reference_dir):
     """Per-(μ, b) means and stds of another sweep (say the same points over seeds), and its label."""
-    ref_runs, _ = collect(reference_dir, run_figures=False)
-    ref_runs = ref_runs[ref_runs["error"] == ""]
+    ref_runs = collect_good([reference_dir])
     n = ref_runs["n"].dropna().unique()
     seeds = ref_runs.groupby(["mu", "b"]).size()
     label = (f"{Path(reference_dir).name}: " + (f"{int(n[0]):,} disks, " if len(n) == 1 else "")

@@ -16,11 +16,10 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from . import io
-from .aggregate import collect
+from .aggregate import collect_good, seed_stats
 from .errors import PostprocError
 
 #: the protocol choices the paper leaves open, with rollpack's defaults (scripts/rollpack/params.py)
@@ -44,21 +43,10 @@ def variant_of(summary: dict) -> str:
 
 
 def gather(dirs) -> pd.DataFrame:
-    frames = []
-    for d in dirs:
-        runs, _ = collect(d, run_figures=False)
-        runs = runs[runs["error"] == ""].copy()
-        runs["variant"] = [variant_of(io.read_json(Path(d) / r / io.SUMMARY)) for r in runs["run"]]
-        frames.append(runs)
-    runs = pd.concat(frames, ignore_index=True)
+    runs = collect_good(dirs)
+    runs["variant"] = [variant_of(io.read_json(Path(d) / r / io.SUMMARY))
+                       for d, r in zip(runs["source"], runs["run"])]
     return runs.drop_duplicates(subset=["n", "b", "mu", "seed", "variant", "engine_variant"])
-
-
-def _stats(v):
-    v = np.asarray(v, float)
-    v = v[np.isfinite(v)]
-    se = float(np.std(v, ddof=1) / math.sqrt(len(v))) if len(v) > 1 else math.nan
-    return (float(np.mean(v)) if len(v) else math.nan), se, len(v)
 
 
 def compare(runs: pd.DataFrame) -> pd.DataFrame:
@@ -68,10 +56,10 @@ def compare(runs: pd.DataFrame) -> pd.DataFrame:
         for variant, v in g.groupby("variant"):
             row = dict(n=int(n), b=b, mu=mu, variant=variant, n_runs=len(v))
             for col, _, _ in MEASURES:
-                m, se, k = _stats(v[col])
+                m, se, k = seed_stats(v[col])
                 row[f"{col}_mean"], row[f"{col}_se"] = m, se
                 if variant != DEFAULT_VARIANT and len(base):
-                    m0, se0, _ = _stats(base[col])
+                    m0, se0, _ = seed_stats(base[col])
                     d = m - m0
                     sd = math.hypot(se, se0)
                     row[f"{col}_diff"] = d

@@ -12,10 +12,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
 
 from . import io
-from .aggregate import collect
+from .aggregate import collect, seed_stats
 
 MEASURES = (("volume_fraction", "ν"), ("coordination_number", "Z"), ("K", "K"), ("A", "A"))
 
@@ -36,9 +35,7 @@ def compare(sweep_dir) -> tuple[list[dict], str]:
         for col, label in MEASURES:
             stats = {}
             for e in variants:
-                v = g.loc[g["engine_variant"] == e, col].dropna().to_numpy(float)
-                se = float(np.std(v, ddof=1) / math.sqrt(len(v))) if len(v) > 1 else math.nan
-                stats[e] = (float(np.mean(v)) if len(v) else math.nan, se, len(v))
+                stats[e] = seed_stats(g.loc[g["engine_variant"] == e, col])
             for k, e1 in enumerate(variants):
                 for e2 in variants[k + 1:]:
                     if not (stats[e1][2] and stats[e2][2]):

@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from . import io
-from .aggregate import collect
+from .aggregate import collect_good
 from .errors import PostprocError
 
 MEASURES = (("volume_fraction", "ν"), ("coordination_number", "Z"), ("K", "K"), ("A", "A"),
@@ -32,13 +32,7 @@ MEASURES = (("volume_fraction", "ν"), ("coordination_number", "Z"), ("K", "K"),
 
 def gather(dirs, b: float, mu: float) -> pd.DataFrame:
     """The analysed runs at (b, μ) below ``dirs``, one row per (n, seed, engine_variant)."""
-    frames = []
-    for d in dirs:
-        runs, _ = collect(d, run_figures=False)
-        runs = runs[runs["error"] == ""].copy()
-        runs["source"] = str(d)
-        frames.append(runs)
-    runs = pd.concat(frames, ignore_index=True)
+    runs = collect_good(dirs)
     sel = np.isclose(runs["b"].astype(float), b) & np.isclose(runs["mu"].astype(float), mu)
     runs = runs[sel]
     if runs.empty:

@@ -135,7 +135,7 @@ class Protocol:
 
     def phases(self) -> tuple:
         """This run's phases: PHASES, without the equilibrium ones for equilibrium=none."""
-        if self.p.get("equilibrium", "whole_force") == "none":
+        if self.p["equilibrium"] == "none":
             return tuple(ph for ph in PHASES if not ph.endswith("_equilibrium"))
         return PHASES
 
