@@ -89,7 +89,7 @@ void Engine::run(int64_t steps) {
 #ifdef _OPENMP
     omp_set_num_threads(threads_);
 #endif
-    for (int64_t s = 0; s < steps; ++s) step();
+    for (int64_t s = 0; s < steps; ++s) step(s + 1 == steps);
 }
 
 // ------------------------------------------------------------------ neighbour list
@@ -222,7 +222,7 @@ void Engine::rebuild() {
 
 // ------------------------------------------------------------------ one pair
 
-void Engine::compute_disk_pair(ContactHistory& c, ContactForce& f, ContactGeometry& g) const {
+inline __attribute__((always_inline)) void Engine::compute_disk_pair(ContactHistory& c, ContactForce& f, ContactGeometry& g) const {
     const Body& b1 = body_[c.i];
     const Body& b2 = body_[c.j];
     const double dx = b2.x - b1.x, dy = b2.y - b1.y;
@@ -292,7 +292,7 @@ void Engine::compute_disk_pair(ContactHistory& c, ContactForce& f, ContactGeomet
     g = ContactGeometry{pen, n.x, n.y, cpx, cpy, fn, bending};
 }
 
-void Engine::compute_wall_pair(ContactHistory& c, ContactForce& f, ContactGeometry& g) const {
+inline __attribute__((always_inline)) void Engine::compute_wall_pair(ContactHistory& c, ContactForce& f, ContactGeometry& g) const {
     const Body& b = body_[c.i];
     const Wall& W = walls_[c.j - n_disks()];
     const int ax = W.axis;
@@ -341,34 +341,47 @@ void Engine::compute_wall_pair(ContactHistory& c, ContactForce& f, ContactGeomet
 
 // ------------------------------------------------------------------ forces and motion
 
+template <bool Record>
+void Engine::pairs_and_sums_sequential() {
+    // one pass on one thread: each pair's force goes to its bodies as soon as it is known.
+    // Every body still receives its contributions in ascending pair index, the order YADE sums
+    // them in, so this is the same arithmetic as computing all pairs and then summing; it saves
+    // writing and re-reading every pair's force, and the geometry kept for snapshots is written
+    // only when a snapshot can follow (Record).
+    const int n = n_disks();
+    std::fill(fx_.begin(), fx_.end(), 0.0);
+    std::fill(fy_.begin(), fy_.end(), 0.0);
+    std::fill(t_.begin(), t_.end(), 0.0);
+    for (Wall& W : walls_) W.fx = W.fy = W.t = 0.0;
+    ContactForce f_scratch;
+    ContactGeometry g_scratch;
+    const std::size_t nc = hist_.size();
+    for (std::size_t p = 0; p < nc; ++p) {
+        ContactHistory& h = hist_[p];
+        ContactForce& c = Record ? force_[p] : f_scratch;
+        ContactGeometry& g = Record ? geom_[p] : g_scratch;
+        const int i = h.i, j = h.j;
+        if (j < n) {
+            compute_disk_pair(h, c, g);
+            if (!c.active) continue;
+            fx_[i] += c.fx; fy_[i] += c.fy; t_[i] += c.t1;
+            fx_[j] += -c.fx; fy_[j] += -c.fy; t_[j] += c.t2;
+            t_[i] += -c.mz;
+            t_[j] += c.mz;
+        } else {
+            compute_wall_pair(h, c, g);
+            if (!c.active) continue;
+            Wall& W = walls_[j - n];
+            W.fx += c.fx; W.fy += c.fy; W.t += c.t1;
+            fx_[i] += -c.fx; fy_[i] += -c.fy; t_[i] += c.t2;
+        }
+    }
+}
+
 void Engine::accumulate() {
+    // more than one thread: every body sums its own pairs, in ascending pair index
     const int n = n_disks();
     const int nb = n + n_walls();
-    if (threads_ == 1) {
-        // one pass over the pairs in order: each body still receives its contributions in
-        // ascending pair index, as below, but memory is read in sequence
-        std::fill(fx_.begin(), fx_.end(), 0.0);
-        std::fill(fy_.begin(), fy_.end(), 0.0);
-        std::fill(t_.begin(), t_.end(), 0.0);
-        for (Wall& W : walls_) W.fx = W.fy = W.t = 0.0;
-        const std::size_t nc = hist_.size();
-        for (std::size_t p = 0; p < nc; ++p) {
-            const ContactForce& c = force_[p];
-            if (!c.active) continue;
-            const int i = hist_[p].i, j = hist_[p].j;
-            if (j < n) {
-                fx_[i] += c.fx; fy_[i] += c.fy; t_[i] += c.t1;
-                fx_[j] += -c.fx; fy_[j] += -c.fy; t_[j] += c.t2;
-                t_[i] += -c.mz;
-                t_[j] += c.mz;
-            } else {
-                Wall& W = walls_[j - n];
-                W.fx += c.fx; W.fy += c.fy; W.t += c.t1;
-                fx_[i] += -c.fx; fy_[i] += -c.fy; t_[i] += c.t2;
-            }
-        }
-        return;
-    }
 #pragma omp parallel for schedule(static)
     for (int b = 0; b < nb; ++b) {
         double fx = 0.0, fy = 0.0, t = 0.0;
@@ -439,16 +452,21 @@ void Engine::integrate() {
     for (Wall& W : walls_) W.pos = W.pos + (W.axis == 0 ? W.vx : W.vy) * dt;
 }
 
-void Engine::step() {
+void Engine::step(bool record) {
     if (must_rebuild()) rebuild();
     const int n = n_disks();
-    const int64_t nc = int64_t(hist_.size());
+    if (threads_ == 1) {
+        if (record) pairs_and_sums_sequential<true>();
+        else pairs_and_sums_sequential<false>();
+    } else {
+        const int64_t nc = int64_t(hist_.size());
 #pragma omp parallel for schedule(static)
-    for (int64_t p = 0; p < nc; ++p) {
-        if (hist_[p].j < n) compute_disk_pair(hist_[p], force_[p], geom_[p]);
-        else compute_wall_pair(hist_[p], force_[p], geom_[p]);
+        for (int64_t p = 0; p < nc; ++p) {
+            if (hist_[p].j < n) compute_disk_pair(hist_[p], force_[p], geom_[p]);
+            else compute_wall_pair(hist_[p], force_[p], geom_[p]);
+        }
+        accumulate();
     }
-    accumulate();
     integrate();
     if (servo_on_ && (iter_ - servo_iter0_) % servo_period_ == 0) {
         Wall& W = walls_[servo_wall_ - n];

@@ -6,6 +6,9 @@
 // damping, gravity damped or spared); move kinematic walls; servo the top wall. Forces are
 // summed per body in the same (min id, max id) order YADE uses with loopOnSortedInteractions,
 // whatever the thread count, so results do not depend on threads and can match YADE bit for bit.
+// On one thread the pair visit and the sums are one pass (each force goes to its bodies as
+// soon as it is known), and each pair's force and geometry are kept only in the last step of
+// a run() call, the only step a snapshot or checkpoint can follow.
 //
 // Bodies: disks have ids 0..n_disks-1 (added once), walls follow in the order they are added.
 // Units: SI. Angles of disks are held as unit quaternions (w, z) about the z axis.
@@ -68,7 +71,8 @@ struct ContactHistory {
     bool real = false;                              //!< the pair has touched and not separated since
 };
 
-//! What a pair contributes to its two bodies in the last step (read by the force sums).
+//! What a pair contributes to its two bodies in the last step of the last run() (read by the
+//! snapshots, and by the force sums on more than one thread).
 struct ContactForce {
     double fx = 0, fy = 0;  //!< force on body 1 [N]
     double t1 = 0, t2 = 0;  //!< torque terms of the force on body 1 and body 2 [N*m]
@@ -76,7 +80,7 @@ struct ContactForce {
     bool active = false;    //!< carried force in the last step
 };
 
-//! The contact's geometry and normal force in the last step (for snapshots only).
+//! The contact's geometry and normal force in the last step of the last run() (for snapshots only).
 struct ContactGeometry {
     double pen = 0, nx = 0, ny = 0, cx = 0, cy = 0;  //!< overlap [m], normal, contact point [m]
     double fn = 0, bending = 0;                      //!< normal force [N], theta_r [rad]
@@ -140,11 +144,13 @@ public:
     void invalidate() { need_rebuild_ = true; }
 
 private:
-    void step();
+    // record: keep each pair's force and geometry for snapshots; run() asks it of its last step only
+    void step(bool record);
+    template <bool Record> void pairs_and_sums_sequential();
     void rebuild();
     bool must_rebuild() const;
-    void compute_disk_pair(ContactHistory& h, ContactForce& f, ContactGeometry& g) const;
-    void compute_wall_pair(ContactHistory& h, ContactForce& f, ContactGeometry& g) const;
+    inline void compute_disk_pair(ContactHistory& h, ContactForce& f, ContactGeometry& g) const;
+    inline void compute_wall_pair(ContactHistory& h, ContactForce& f, ContactGeometry& g) const;
     void accumulate();
     void integrate();
 

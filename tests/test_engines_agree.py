@@ -163,6 +163,33 @@ def test_native_results_do_not_depend_on_the_thread_count(tmp_path):
         assert np.array_equal(a[k], b[k]), k
 
 
+def test_native_results_do_not_depend_on_how_a_run_is_cut(tmp_path):
+    """On one thread, run() keeps each pair's force and geometry for snapshots from its last
+    step only and sums forces as it goes; on two it keeps every step's and sums per body. The
+    arithmetic must be the same however the steps are grouped, and so must everything that
+    checkpoints and snapshots read: every array get_state holds (bodies, walls, contact
+    histories, forces, geometry)."""
+    e = heap("native")
+    e.run(60000)
+    path = str(tmp_path / "scene.native.npz")
+    e.save(path)
+    model, dyn = ContactModel.study(b=0.1, mu=0.36), Dynamics(dt=1e-6, gravity=9.81, damping=0.2)
+    runs = {(threads, cut): engines.load("native", path, model, dyn, threads=threads, native_rotation="quaternion")
+            for threads in (1, 2) for cut in (False, True)}
+    for (threads, cut), eng in runs.items():
+        for steps in ((1, 1, 7, 991, 3000, 2000) if cut else (6000,)):
+            eng.run(steps)
+    ref = runs[(2, False)]._e.get_state()
+    assert len(ref["contacts"]["i"]) > 40
+    for key, eng in runs.items():
+        st = eng._e.get_state()
+        for part in ("bodies", "walls", "contacts"):
+            assert ref[part].keys() == st[part].keys()
+            for k in ref[part]:
+                assert np.array_equal(np.asarray(ref[part][k]), np.asarray(st[part][k])), (key, part, k)
+        assert eng.elastic_energy() == runs[(2, False)].elastic_energy() > 0
+
+
 def test_angle_rotation_agrees_with_quaternion_rotation_from_a_frozen_state(tmp_path):
     """native_rotation=angle (the default: orientation as an angle, theta_r as a difference
     of angles) against YADE's quaternion arithmetic, from one mid-collapse state: the same
