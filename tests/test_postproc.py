@@ -588,4 +588,26 @@ def test_choices_sets_each_protocol_variant_beside_the_defaults(tmp_path):
     assert t.loc["servo_speed=0.01", "volume_fraction_diff"] == pytest.approx(-0.02, abs=0.005)
     assert math.isnan(t.loc["defaults"].get("volume_fraction_diff", math.nan))
     md = (tmp_path / "out" / "choices.md").read_text()
-    assert "| servo_speed=0.01 | 3 |" in md and "σ)" in md
+    assert "| servo_speed=0.01 | 3 |" in md and "σ, p " in md
+    assert t.loc["servo_speed=0.01", "volume_fraction_test"] == "paired"  # same seeds: the same placements
+
+
+def test_a_choice_is_judged_seed_by_seed_when_the_seeds_match():
+    """Runs of one seed share a placement, so most of their scatter is common: a small shift
+    that every seed shows is significant paired and lost among independent samples."""
+    from postproc.choices import shift
+    base = pd.DataFrame(dict(seed=[1, 2, 3], K=[0.50, 0.60, 0.70]))
+    variant = pd.DataFrame(dict(seed=[1, 2, 3], K=[0.52, 0.61, 0.72]))
+    r = shift(variant, base, "K")
+    d = np.array([0.02, 0.01, 0.02])
+    assert r["test"] == "paired"
+    assert r["diff"] == pytest.approx(d.mean())
+    assert r["se_diff"] == pytest.approx(d.std(ddof=1) / math.sqrt(3))
+    assert r["z"] == pytest.approx(d.mean() / (d.std(ddof=1) / math.sqrt(3)))
+    assert r["p"] < 0.05
+    other = variant.assign(seed=[4, 5, 6])  # the same values from other placements
+    w = shift(other, base, "K")
+    assert w["test"] == "welch" and w["diff"] == pytest.approx(r["diff"])
+    assert w["se_diff"] == pytest.approx(math.hypot(base["K"].std() / math.sqrt(3), other["K"].std() / math.sqrt(3)))
+    assert w["p"] > 0.5
+    assert math.isnan(shift(variant.iloc[:1], base, "K")["p"])  # one run: no test
