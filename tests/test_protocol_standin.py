@@ -243,6 +243,26 @@ def test_a_checkpoint_from_before_a_new_parameter_resumes_as_its_default(tmp_pat
     assert protocol.main_run(dict(q, equilibrium="none"), str(tmp_path / "third")) == 2
 
 
+def test_the_revision_is_marked_modified_by_code_changes_not_by_published_results(tmp_path):
+    import subprocess
+    from rollpack.runfolder import revision
+    git = lambda *a: subprocess.run(["git", "-C", str(tmp_path), *a], check=True, capture_output=True)
+    git("init", "-q")
+    (tmp_path / "docs").mkdir()
+    for f in ("docs/summary.csv", "law.py"):
+        (tmp_path / f).write_text("a\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "c")
+    head = subprocess.run(["git", "-C", str(tmp_path), "rev-parse", "HEAD"], capture_output=True,
+                          text=True).stdout.strip()
+    assert revision(str(tmp_path)) == head
+    (tmp_path / "docs" / "summary.csv").write_text("b\n")  # a sweep publishing its rows
+    (tmp_path / "docs" / "new.md").write_text("untracked\n")
+    assert revision(str(tmp_path)) == head
+    (tmp_path / "law.py").write_text("b\n")
+    assert revision(str(tmp_path)) == head + "+modified"
+
+
 def test_the_revision_recorded_is_the_code_that_ran_each_part(tmp_path, monkeypatch):
     from rollpack import runfolder
     monkeypatch.setattr(runfolder, "PROCESS_REVISION", "aaaa")

@@ -89,12 +89,14 @@ class RunFolder:
                 os.remove(old)
 
 
-def revision() -> str:
-    """rollpack's git revision now (``+modified`` with uncommitted changes to tracked files)."""
+def revision(root: str = ROOT) -> str:
+    """rollpack's git revision now (``+modified`` with uncommitted changes to tracked files outside
+    docs/: docs/ holds published results, which sweeps rewrite while they run, not code)."""
     try:
-        rev = subprocess.run(["git", "-C", ROOT, "rev-parse", "HEAD"], capture_output=True, text=True,
+        rev = subprocess.run(["git", "-C", root, "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=10).stdout.strip() or "unknown"
-        dirty = subprocess.run(["git", "-C", ROOT, "status", "--porcelain", "--untracked-files=no"],
+        dirty = subprocess.run(["git", "-C", root, "status", "--porcelain", "--untracked-files=no", "--",
+                                ".", ":(exclude)docs"],
                                capture_output=True, text=True, timeout=10).stdout.strip()
         if dirty and rev != "unknown":
             rev += "+modified"
