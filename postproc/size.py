@@ -8,11 +8,15 @@ found twice, same n, seed and engine variant, counts once), and writes to OUT_DI
   standard error over seeds of ``volume_fraction``, ``coordination_number`` (rattlers excluded),
   ``K``, ``A``, ``rattler_fraction``, and ``n_runs``;
 - ``size.md``: the same as a table, each mean also as its difference from the largest n's;
+- ``size_fit.csv``: per measure, the straight line y = y_∞ + c/√n through every run
+  (``scipy.stats.linregress``): y_∞ and c with their standard errors, R², and what a box of
+  2,000 disks reads off the largest n's value by the line, c·(1/√2000 − 1/√n_max);
 - ``figures/size.png``: the four measures against n (log axis), every run a dot, the means with
-  ±1 sample std.
+  ±1 sample std, the line dashed.
 
 The box grows with n at a fixed aspect ratio (200 × 160 mm at 19,186 disks), so the share of
-disks near a wall falls as 1/√n: the quantities here are what a smaller box gives, not a fit.
+disks near a wall falls as 1/√n: the means are what a smaller box gives; the line is the simplest
+model of a wall layer of fixed width, and its R² says how well it holds.
 """
 from __future__ import annotations
 
@@ -21,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from . import io
 from .aggregate import collect_good
@@ -55,7 +60,26 @@ def by_size(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def markdown(table: pd.DataFrame, b: float, mu: float) -> str:
+SMALL_BOX = 2000  #: the box size_fit.csv reports the line's shift for (docs/seeds' size)
+
+
+def wall_layer_fit(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per measure, y = y_inf + c/√n fitted through every run (needs ≥ 3 runs over ≥ 2 sizes)."""
+    rows = []
+    n_max = float(runs["n"].max())
+    for col, label in MEASURES:
+        ok = runs.dropna(subset=[col])
+        x, y = 1.0 / np.sqrt(ok["n"].to_numpy(float)), ok[col].to_numpy(float)
+        if len(y) < 3 or len(np.unique(x)) < 2:
+            continue
+        f = stats.linregress(x, y)
+        rows.append(dict(measure=col, label=label, n_runs=len(y), y_inf=f.intercept,
+                         y_inf_se=f.intercept_stderr, c=f.slope, c_se=f.stderr, r2=f.rvalue ** 2,
+                         shift_small_box=f.slope * (1 / math.sqrt(SMALL_BOX) - 1 / math.sqrt(n_max))))
+    return pd.DataFrame(rows)
+
+
+def markdown(table: pd.DataFrame, b: float, mu: float, fit: pd.DataFrame = None) -> str:
     ref = table.iloc[-1]
     lines = [f"# Box size at b = {b:g}, μ = {mu:g}", "",
              "Mean ± sample std over seeds (runs); in brackets the difference from the mean at "
@@ -72,10 +96,20 @@ def markdown(table: pd.DataFrame, b: float, mu: float) -> str:
                 cell += f" ({d:+.4f})"
             cells.append(cell)
         lines.append(f"| {int(r['n']):,} | {int(r['n_runs'])} | " + " | ".join(cells) + " |")
+    if fit is not None and len(fit):
+        n_max = int(table["n"].max())
+        lines += ["", "A wall layer of fixed width: y = y_∞ + c/√n through every run "
+                  "(`size_fit.csv`). The last column is what a box of "
+                  f"{SMALL_BOX:,} disks reads off {n_max:,} disks by the line.", "",
+                  f"| measure | runs | y_∞ | c | R² | {SMALL_BOX:,} disks − {n_max:,} disks |",
+                  "|---|---|---|---|---|---|"]
+        for _, f in fit.iterrows():
+            lines.append(f"| {f['label']} | {int(f['n_runs'])} | {f['y_inf']:.4f} ± {f['y_inf_se']:.4f} | "
+                         f"{f['c']:+.3f} ± {f['c_se']:.3f} | {f['r2']:.2f} | {f['shift_small_box']:+.4f} |")
     return "\n".join(lines) + "\n"
 
 
-def figure(runs: pd.DataFrame, table: pd.DataFrame, b: float, mu: float, stem) -> list:
+def figure(runs: pd.DataFrame, table: pd.DataFrame, b: float, mu: float, stem, fit: pd.DataFrame = None) -> list:
     from . import figures
 
     plt = figures.plt
@@ -84,12 +118,18 @@ def figure(runs: pd.DataFrame, table: pd.DataFrame, b: float, mu: float, stem) -
         ax.plot(runs["n"], runs[col], "o", ms=4, color="0.6", label="runs")
         ax.errorbar(table["n"], table[f"{col}_mean"], yerr=table[f"{col}_std"].fillna(0),
                     fmt="s-", color="C0", ms=5, capsize=3, label="mean ± 1 std over seeds")
+        line = fit[fit["measure"] == col] if fit is not None and len(fit) else []
+        if len(line):
+            f = line.iloc[0]
+            nn = np.geomspace(table["n"].min(), table["n"].max(), 100)
+            ax.plot(nn, f["y_inf"] + f["c"] / np.sqrt(nn), "--", color="C1", lw=1,
+                    label=f"y∞ + c/√n (R² {f['r2']:.2f})")
+            ax.legend(fontsize=7, loc="best")
         ax.set_xscale("log")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("number of disks n")
-    axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"box size: b = {b:g}, μ = {mu:g}", fontsize=11)
     fig.tight_layout()
     return figures.save(fig, stem, ("png",))
@@ -99,7 +139,9 @@ def size_study(out_dir, dirs, b: float = 0.05, mu: float = 0.36) -> pd.DataFrame
     out = Path(out_dir)
     runs = gather(dirs, b, mu)
     table = by_size(runs)
+    fit = wall_layer_fit(runs)
     io.write_csv(out / "size.csv", table)
-    io.write_text(out / "size.md", markdown(table, b, mu))
-    figure(runs, table, b, mu, out / "figures" / "size")
+    io.write_csv(out / "size_fit.csv", fit)
+    io.write_text(out / "size.md", markdown(table, b, mu, fit))
+    figure(runs, table, b, mu, out / "figures" / "size", fit)
     return table

@@ -537,6 +537,26 @@ def test_size_study_groups_by_number_of_disks_and_counts_a_run_once(tmp_path):
     assert main(["size", str(tmp_path / "out"), str(a), "--b", "0.3"]) == 2
 
 
+def test_size_fit_recovers_a_wall_layer_law(tmp_path):
+    """Runs built with ν = 0.80 − 0.3/√n: the line through them gives back ν_∞ and c, and the
+    shift a 2,000-disk box reads off the largest box is c·(1/√2000 − 1/√n_max)."""
+    from postproc.size import wall_layer_fit, gather
+    for nx in (8, 10, 12, 14):
+        for seed in (0, 1):
+            n = nx * nx
+            synthetic.write_run(tmp_path / f"n{nx}/s{seed}", b=0.05, mu=0.36, seed=seed, nx=nx, ny=nx,
+                                nu=0.80 - 0.3 / math.sqrt(n))
+    runs = gather([tmp_path], 0.05, 0.36)
+    fit = wall_layer_fit(runs).set_index("measure").loc["volume_fraction"]
+    assert fit["y_inf"] == pytest.approx(0.80, abs=0.01)
+    assert fit["c"] == pytest.approx(-0.3, abs=0.06)
+    assert fit["r2"] > 0.9
+    assert fit["shift_small_box"] == pytest.approx(fit["c"] * (1 / math.sqrt(2000) - 1 / 14))
+    assert main(["size", str(tmp_path / "out"), str(tmp_path)]) == 0
+    assert "y_∞ + c/√n" in (tmp_path / "out" / "size.md").read_text()
+    assert len(pd.read_csv(tmp_path / "out" / "size_fit.csv")) == 5
+
+
 def test_pfn_relative_std_of_an_exponential_is_one():
     rng = np.random.default_rng(3)
     f = rng.exponential(2.5, 200_000)
