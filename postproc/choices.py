@@ -7,9 +7,10 @@ its *variant* by those of :data:`CHOICES` that differ from rollpack's defaults (
 ``equilibrium=none``, ...; ``defaults`` when none does). Runs are grouped by (n, b, μ); in each
 group every variant is set beside ``defaults``: mean ± standard error over seeds of ν, Z
 (rattlers excluded), K and A, the difference, and how likely seed scatter alone is to give it.
-A variant run with the same seeds as ``defaults`` starts from the same placement (and, for the
-choices that act after deposition, from the very same deposit), so it is compared seed by seed:
-the mean of the per-seed differences, its standard error and the paired t-test's p
+A variant run with seeds that ``defaults`` also holds starts from the same placements (and, for
+the choices that act after deposition, from the very same deposits), so it is compared seed by
+seed over its seeds: the mean of the per-seed differences, its standard error and the paired
+t-test's p
 (``scipy.stats.ttest_rel``). Otherwise the groups are compared as independent samples: the
 difference of means over √(se_v² + se_d²) and Welch's t-test (``scipy.stats.ttest_ind`` with
 unequal variances). With 3 seeds a side a t-test has 2 to 4 degrees of freedom, so a difference
@@ -60,8 +61,8 @@ def gather(dirs) -> pd.DataFrame:
 
 def shift(variant: pd.DataFrame, base: pd.DataFrame, col: str) -> dict:
     """How ``col`` moves from ``base`` to ``variant``: diff, its standard error se_diff, z =
-    diff/se_diff, the t-test's p and which test (``paired`` when both hold the same ≥ 2 seeds,
-    else ``welch``)."""
+    diff/se_diff, the t-test's p and which test (``paired``, over the variant's seeds, when it
+    has ≥ 2 and ``base`` holds each of them; else ``welch``)."""
     a = variant.dropna(subset=[col]).drop_duplicates("seed").set_index("seed")[col]
     b = base.dropna(subset=[col]).drop_duplicates("seed").set_index("seed")[col]
     # runs that barely differ (a choice that changes nothing) make scipy warn of cancellation;
@@ -72,7 +73,7 @@ def shift(variant: pd.DataFrame, base: pd.DataFrame, col: str) -> dict:
 
 
 def _shift(a: pd.Series, b: pd.Series) -> dict:
-    if len(a) >= 2 and set(a.index) == set(b.index):
+    if len(a) >= 2 and set(a.index) <= set(b.index):  # every variant run has its defaults twin
         d = (a - b.loc[a.index]).to_numpy(float)
         diff, se, _ = seed_stats(d)
         p = float(stats.ttest_rel(a.to_numpy(float), b.loc[a.index].to_numpy(float)).pvalue) if se > 0 else math.nan
@@ -110,8 +111,8 @@ def markdown(table: pd.DataFrame) -> str:
     lines = ["# What each protocol choice moves", "",
              "Per (n, b, μ), each variant's mean ± standard error over seeds (runs), and in brackets "
              "its difference from `defaults`, that difference in its standard errors and the "
-             "t-test's two-sided p. A variant with the same seeds as `defaults` starts from the same "
-             "placement and is compared seed by seed (paired t-test, marked ⁼); otherwise as two "
+             "t-test's two-sided p. A variant whose seeds `defaults` also has starts from the same "
+             "placement and is compared seed by seed over its seeds (paired t-test, marked ⁼); otherwise as two "
              "independent samples (Welch's t-test). **Bold**: p < 0.05, a shift seed scatter alone "
              "gives less than 1 time in 20. With 3 seeds a side the test has 2 to 4 degrees of "
              "freedom, so about 3 to 4 standard errors are needed to reach it.", "",

@@ -631,3 +631,5 @@ def test_a_choice_is_judged_seed_by_seed_when_the_seeds_match():
     assert w["se_diff"] == pytest.approx(math.hypot(base["K"].std() / math.sqrt(3), other["K"].std() / math.sqrt(3)))
     assert w["p"] > 0.5
     assert math.isnan(shift(variant.iloc[:1], base, "K")["p"])  # one run: no test
+    more = pd.concat([base, pd.DataFrame(dict(seed=[7], K=[0.9]))])  # defaults ran one seed more
+    assert shift(variant, more, "K") == pytest.approx(r)  # paired over the variant's seeds
