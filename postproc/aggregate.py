@@ -533,7 +533,8 @@ def write_figures(sweep: Path, runs, groups, analyses, formats=FORMATS,
                               else math.nan))
             pfn_series.append((b, *_mean_pfn([a["pfn"] for a in an])))
     w += figures.sweep_fn_angular(fn_series, mu, out / "fn_angular", formats)
-    w += figures.sweep_k_vs_a(good, k_a_fit(good)[3], out / "K_vs_A", formats)
+    w += figures.sweep_k_vs_a(good, k_a_fit(good)[3], out / "K_vs_A", formats,
+                              paper=(PAPER["alpha"], PAPER["beta"]))
     w += figures.sweep_pfn(pfn_series, mu, out / "pfn", formats)
     return w
 

@@ -354,8 +354,9 @@ def sweep_fn_angular(series: list, mu: float, stem, formats=("png", "pdf")):
     return save(fig, stem, formats)
 
 
-def sweep_k_vs_a(runs: pd.DataFrame, fit: dict, stem, formats=("png", "pdf")):
-    """K against A for all runs with the linear fit and the isotropic theory."""
+def sweep_k_vs_a(runs: pd.DataFrame, fit: dict, stem, formats=("png", "pdf"), paper=None):
+    """K against A for all runs with the linear fit and the isotropic theory; ``paper`` =
+    (alpha, beta) adds the study's own fit line."""
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     ok = runs[np.isfinite(runs["A"]) & np.isfinite(runs["K"])]
     if ok.empty:
@@ -376,6 +377,9 @@ def sweep_k_vs_a(runs: pd.DataFrame, fit: dict, stem, formats=("png", "pdf")):
         else:
             ax.text(0.97, 0.97, "fit needs ≥ 2 distinct A", transform=ax.transAxes,
                     ha="right", va="top", fontsize=9, color="0.4")
+        if paper is not None:
+            ax.plot(a, paper[1] - paper[0] * a, "-.", color="C3", lw=1,
+                    label=f"paper: K = −{paper[0]:g}A + {paper[1]:g}")
         ax.legend(fontsize=8, loc="lower left")
     ax.set_xlabel("normal-force anisotropy A [–]")
     ax.set_ylabel("K = σ_h/σ_v [–]")
