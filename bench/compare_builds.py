@@ -32,17 +32,18 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), "scripts"))
 
 def worker(build: str, checkpoint: str, steps: int, chunk: int, threads: int, out: str) -> None:
     sys.path.insert(0, build)
-    import rollpack_native as rn
+    import rollpack_native as rn  # first on the path: the module rollpack's native adapter then uses
+    from rollpack import engines
     from rollpack.engines.native import read_checkpoint
+    from rollpack.model import ContactModel, Dynamics
 
-    meta, state = read_checkpoint(checkpoint)
+    meta, _ = read_checkpoint(checkpoint)
     law, dyn = meta["law"], meta["dynamics"]
-    rotation = meta.get("rotation", "quaternion")
-    e = rn.Engine(kn=law["kn"], ks=law["ks"], mu=law["mu"],
-                  b=law["b"], dt=dyn["dt"], gravity=dyn["gravity"], damping=dyn["damping"],
-                  damp_gravity=bool(meta["scalars"].get("damp_gravity", False)), skin=float(meta["skin"]), rotation=rotation)
-    e.set_threads(threads)
-    e.set_state(state)
+    model = ContactModel.study(b=law["b"], mu=law["mu"], kn=law["kn"], ks=law["ks"],
+                               areal_density=law["areal_density"])
+    eng = engines.load("native", checkpoint, model, Dynamics(**dyn), threads=threads,
+                       native_rotation=meta.get("rotation", "quaternion"))
+    e = eng._e
     arrays = {}
     done, k, seconds = 0, 0, 0.0
     while done < steps:

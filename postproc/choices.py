@@ -74,9 +74,9 @@ def shift(variant: pd.DataFrame, base: pd.DataFrame, col: str) -> dict:
 
 def _shift(a: pd.Series, b: pd.Series) -> dict:
     if len(a) >= 2 and set(a.index) <= set(b.index):  # every variant run has its defaults twin
-        d = (a - b.loc[a.index]).to_numpy(float)
-        diff, se, _ = seed_stats(d)
-        p = float(stats.ttest_rel(a.to_numpy(float), b.loc[a.index].to_numpy(float)).pvalue) if se > 0 else math.nan
+        va, vb = a.to_numpy(float), b.loc[a.index].to_numpy(float)
+        diff, se, _ = seed_stats(va - vb)
+        p = float(stats.ttest_rel(va, vb).pvalue) if se > 0 else math.nan
         test = "paired"
     else:
         m, se_v, _ = seed_stats(a)

@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-
 from . import io
 from .aggregate import collect, seed_stats
 

@@ -124,7 +124,7 @@ def figure(runs: pd.DataFrame, table: pd.DataFrame, b: float, mu: float, stem, f
             nn = np.geomspace(table["n"].min(), table["n"].max(), 100)
             ax.plot(nn, f["y_inf"] + f["c"] / np.sqrt(nn), "--", color="C1", lw=1,
                     label=f"y∞ + c/√n (R² {f['r2']:.2f})")
-            ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=7, loc="best")
         ax.set_xscale("log")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
