@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from . import analyze, io, measures
 from .errors import PostprocError
@@ -395,18 +396,49 @@ def seed_scatter_markdown(groups, reference, label) -> list[str]:
              "| μ | b | ν ours | ν ref | z | Z ours | Z ref | z | K ours | K ref | z | A ours | A ref | z |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     ref = reference.set_index(["mu", "b"])
+    quantities = (("volume_fraction", 4, "ν"), ("coordination_number", 3, "Z"), ("K", 3, "K"), ("A", 3, "A"))
+    diffs = {q: [] for q, _, _ in quantities}
     for _, g in groups.sort_values(["mu", "b"]).iterrows():
         key = (g["mu"], g["b"])
         if key not in ref.index:
             continue
         r = ref.loc[key]
         cells = []
-        for q, d in (("volume_fraction", 4), ("coordination_number", 3), ("K", 3), ("A", 3)):
+        for q, d, _ in quantities:
             ours, m, sd = g[f"{q}_mean"], r[f"{q}_mean"], r[f"{q}_std"]
             z = (ours - m) / sd if math.isfinite(sd) and sd > 0 else math.nan
             cells += [_fmt(ours, d), f"{_fmt(m, d)} ± {_fmt(sd, d)}", _fmt(z, 1)]
+            if math.isfinite(ours) and math.isfinite(m):
+                diffs[q].append(ours - m)
         lines.append(f"| {g['mu']:g} | {g['b']:g} | " + " | ".join(cells) + " |")
+    lines += ["", *systematic_shift_markdown(diffs, {q: label for q, _, label in quantities})]
     return lines + [""]
+
+
+def systematic_shift_markdown(diffs: dict, labels: dict) -> list[str]:
+    """Whether ours sits off the reference the same way at every point (a sign test).
+
+    One point's z says whether it is outside the seed scatter; a difference of one sign at
+    nearly every point is a shift even where each z is small. The sign test
+    (``scipy.stats.binomtest``, two-sided, ties dropped) gives how likely chance alone is to
+    put that many points on one side."""
+    n_points = max((len(v) for v in diffs.values()), default=0)
+    if n_points < 2:
+        return []
+    lines = ["Systematic shift: ours − reference over the points above, and how many lie above the "
+             "reference (sign test: how likely seed scatter alone is to put that many on one side).", "",
+             "| quantity | points | mean ours − ref | min | max | above ref | sign test p |",
+             "|---|---|---|---|---|---|---|"]
+    for q, v in diffs.items():
+        v = np.asarray(v, float)
+        if len(v) < 2:
+            continue
+        above, below = int(np.sum(v > 0)), int(np.sum(v < 0))
+        p = stats.binomtest(above, above + below, 0.5).pvalue if above + below else math.nan
+        d = 4 if q == "volume_fraction" else 3
+        lines.append(f"| {labels[q]} | {len(v)} | {v.mean():+.{d}f} | {v.min():+.{d}f} | {v.max():+.{d}f} | "
+                     f"{above} of {len(v)} | {_fmt(p, 3)} |")
+    return lines
 
 
 def _fmt(x, digits=3):

@@ -7,7 +7,9 @@ found twice, same n, seed and engine variant, counts once), and writes to OUT_DI
 - ``size.csv``: per number of disks n, the mean, sample standard deviation (ddof = 1) and
   standard error over seeds of ``volume_fraction``, ``coordination_number`` (rattlers excluded),
   ``K``, ``A``, ``rattler_fraction``, and ``n_runs``;
-- ``size.md``: the same as a table, each mean also as its difference from the largest n's;
+- ``size.md``: the same as a table, each mean also as its difference from the largest n's and
+  how likely seed scatter alone is to give that difference (Welch's t-test over the two sizes'
+  runs, ``scipy.stats.ttest_ind``; in ``size.csv`` as ``{measure}_p_vs_largest``);
 - ``size_fit.csv``: per measure, the straight line y = y_∞ + c/√n through every run
   (``scipy.stats.linregress``): y_∞ and c with their standard errors, R², and what a box of
   2,000 disks reads off the largest n's value by the line, c·(1/√2000 − 1/√n_max);
@@ -21,6 +23,7 @@ model of a wall layer of fixed width, and its R² says how well it holds.
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -46,8 +49,19 @@ def gather(dirs, b: float, mu: float) -> pd.DataFrame:
     return runs.sort_values(["n", "seed"]).reset_index(drop=True)
 
 
+def welch_p(a, b) -> float:
+    """Two-sided p of Welch's t-test between two sets of runs (nan with < 2 runs in either)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if len(a) < 2 or len(b) < 2:
+        return math.nan
+    with warnings.catch_warnings():  # runs that agree to roundoff: scipy warns, and p says so
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+
+
 def by_size(runs: pd.DataFrame) -> pd.DataFrame:
     rows = []
+    largest = runs[runs["n"] == runs["n"].max()]
     for n, g in runs.groupby("n"):
         row = {"n": int(n), "n_runs": len(g)}
         for col, _ in MEASURES:
@@ -56,6 +70,8 @@ def by_size(runs: pd.DataFrame) -> pd.DataFrame:
             row[f"{col}_mean"] = float(np.mean(v)) if len(v) else math.nan
             row[f"{col}_std"] = std
             row[f"{col}_se"] = std / math.sqrt(len(v)) if len(v) > 1 else math.nan
+            row[f"{col}_p_vs_largest"] = (math.nan if n == largest["n"].iloc[0]
+                                          else welch_p(v, largest[col].dropna()))
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -83,7 +99,8 @@ def markdown(table: pd.DataFrame, b: float, mu: float, fit: pd.DataFrame = None)
     ref = table.iloc[-1]
     lines = [f"# Box size at b = {b:g}, μ = {mu:g}", "",
              "Mean ± sample std over seeds (runs); in brackets the difference from the mean at "
-             f"the largest n ({int(ref['n'])} disks).", "",
+             f"the largest n ({int(ref['n'])} disks) and, after p, how likely seed scatter alone is "
+             "to give it (Welch's t-test; **bold**: p < 0.05).", "",
              "| disks | runs | " + " | ".join(label for _, label in MEASURES) + " |",
              "|---|---|" + "---|" * len(MEASURES)]
     for _, r in table.iterrows():
@@ -93,7 +110,10 @@ def markdown(table: pd.DataFrame, b: float, mu: float, fit: pd.DataFrame = None)
             d = m - ref[f"{col}_mean"]
             cell = f"{m:.4f}" + (f" ± {s:.4f}" if math.isfinite(s) else "")
             if r["n"] != ref["n"]:
-                cell += f" ({d:+.4f})"
+                p = r[f"{col}_p_vs_largest"]
+                cell += f" ({d:+.4f}" + (f", p {p:.3g})" if math.isfinite(p) else ")")
+                if math.isfinite(p) and p < 0.05:
+                    cell = f"**{cell}**"
             cells.append(cell)
         lines.append(f"| {int(r['n']):,} | {int(r['n_runs'])} | " + " | ".join(cells) + " |")
     if fit is not None and len(fit):

@@ -557,6 +557,36 @@ def test_size_fit_recovers_a_wall_layer_law(tmp_path):
     assert len(pd.read_csv(tmp_path / "out" / "size_fit.csv")) == 5
 
 
+def test_size_table_tests_each_size_against_the_largest():
+    """A measure shifted far beyond its scatter at the small size reads p < 0.01; one whose runs
+    are the same values as the largest size's reads p = 1 (t = 0); the largest size has none."""
+    from postproc.size import MEASURES, by_size
+    rng = np.random.default_rng(5)
+    big = rng.normal(0.0, 0.002, 4)
+    rows = []
+    for n, shift, same in ((1000, 0.05, big[::-1]), (19186, 0.0, big)):
+        for k in range(4):
+            row = {col: 0.5 + rng.normal(0, 0.01) for col, _ in MEASURES}
+            row.update(n=n, volume_fraction=0.80 + big[k] + shift, K=0.6 + same[k])
+            rows.append(row)
+    table = by_size(pd.DataFrame(rows)).set_index("n")
+    assert table.loc[1000, "volume_fraction_p_vs_largest"] < 0.01
+    assert table.loc[1000, "K_p_vs_largest"] == pytest.approx(1.0)
+    assert math.isnan(table.loc[19186, "volume_fraction_p_vs_largest"])
+
+
+def test_systematic_shift_is_a_sign_test_over_the_points():
+    """Six points all above the reference: two-sided sign test p = 2/2^6; three above and
+    three below: p = 1."""
+    lines = aggregate.systematic_shift_markdown(
+        {"K": [0.01, 0.02, 0.005, 0.03, 0.01, 0.001], "A": [0.1, -0.1, 0.2, -0.2, 0.05, -0.05]},
+        {"K": "K", "A": "A"})
+    rows = {l.split(" | ")[0].strip("| "): l.split(" | ") for l in lines if l.startswith("| K") or l.startswith("| A")}
+    assert rows["K"][5] == "6 of 6" and float(rows["K"][6].strip(" |")) == pytest.approx(2 / 2 ** 6, abs=5e-4)
+    assert rows["A"][5] == "3 of 6" and float(rows["A"][6].strip(" |")) == pytest.approx(1.0)
+    assert aggregate.systematic_shift_markdown({"K": [0.01]}, {"K": "K"}) == []
+
+
 def test_pfn_relative_std_of_an_exponential_is_one():
     rng = np.random.default_rng(3)
     f = rng.exponential(2.5, 200_000)
