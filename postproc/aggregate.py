@@ -239,6 +239,15 @@ def k_a_fit(runs):
     return -fit["coef"][0], fit["coef"][1], fit["r2"], fit
 
 
+def k_a_fit_errors(runs):
+    """Standard errors (alpha, beta) of the K-A line, or None with fewer than 3 usable runs."""
+    ok = runs[["A", "K"]].astype(float).dropna()
+    if len(ok) < 3 or ok["A"].nunique() < 2:
+        return None
+    f = stats.linregress(ok["A"], ok["K"])
+    return f.stderr, f.intercept_stderr
+
+
 def nu_z_fit(runs):
     """Single ν(Z) fit over all runs: quadratic, linear with 2 distinct Z."""
     z = runs["coordination_number"].to_numpy(float)
@@ -486,6 +495,12 @@ def comparison_markdown(runs, groups, skipped, reference=None, reference_label="
     for key, value in (("alpha", alpha), ("beta", beta), ("r2", r2)):
         label = {"alpha": "α", "beta": "β", "r2": "R²"}[key]
         lines.append(f"| {label} | {PAPER[key]:g} | {_fmt(value)} | {_diff(value, PAPER[key])} |")
+    se = k_a_fit_errors(good)
+    if se is not None:
+        a_se, b_se = se
+        lines += ["", f"Standard errors of our fit (`scipy.stats.linregress`): α ± {a_se:.3f}, "
+                  f"β ± {b_se:.3f}; the paper's α is {(PAPER['alpha'] - alpha) / a_se:+.1f} and its β "
+                  f"{(PAPER['beta'] - beta) / b_se:+.1f} of them from ours."]
     lines += ["", "Isotropic theory for comparison: K = (1 − A/2)/(1 + A/2) "
               "(slope −1 and intercept 1 at A = 0).", ""]
 

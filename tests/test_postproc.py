@@ -447,6 +447,22 @@ def test_k_a_fit_recovers_line():
     assert (alpha, beta, r2) == pytest.approx((1.391, 0.997, 1.0))
 
 
+def test_k_a_fit_errors_predict_the_spread_of_the_fit_over_noisy_samples():
+    """Refit 2,000 noisy samples of the paper's line: the scatter of α and β over them is what
+    one sample's standard errors say it is."""
+    rng = np.random.default_rng(11)
+    A = np.linspace(0.1, 0.4, 7)
+    fits, errs = [], []
+    for _ in range(2000):
+        runs = pd.DataFrame({"A": A, "K": 0.997 - 1.391 * A + rng.normal(0, 0.01, A.size)})
+        fits.append(aggregate.k_a_fit(runs)[:2])
+        errs.append(aggregate.k_a_fit_errors(runs))
+    fits, errs = np.array(fits), np.array(errs)
+    assert np.std(fits[:, 0]) == pytest.approx(np.sqrt(np.mean(errs[:, 0] ** 2)), rel=0.08)
+    assert np.std(fits[:, 1]) == pytest.approx(np.sqrt(np.mean(errs[:, 1] ** 2)), rel=0.08)
+    assert aggregate.k_a_fit_errors(pd.DataFrame({"A": [0.1, 0.2], "K": [0.8, 0.7]})) is None
+
+
 def test_atomic_write_leaves_no_partial_file(tmp_path):
     target = tmp_path / "x.json"
     io.write_json(target, {"a": float("nan"), "b": np.float64(2.0), "c": np.arange(2)})
