@@ -446,7 +446,7 @@ def systematic_shift_markdown(diffs: dict, labels: dict) -> list[str]:
         p = stats.binomtest(above, above + below, 0.5).pvalue if above + below else math.nan
         d = 4 if q == "volume_fraction" else 3
         lines.append(f"| {labels[q]} | {len(v)} | {v.mean():+.{d}f} | {v.min():+.{d}f} | {v.max():+.{d}f} | "
-                     f"{above} of {len(v)} | {_fmt(p, 3)} |")
+                     f"{above} of {len(v)} | {p:.2g} |")
     return lines
 
 
