@@ -158,6 +158,16 @@ def seed_stats(values) -> tuple[float, float, int]:
     return (float(np.mean(v)) if len(v) else math.nan), se, len(v)
 
 
+def welch_p(a, b) -> float:
+    """Two-sided p of Welch's t-test between two sets of runs (nan with < 2 runs in either)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if len(a) < 2 or len(b) < 2:
+        return math.nan
+    with warnings.catch_warnings():  # runs that agree to roundoff: scipy warns, and p says so
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+
+
 def group_means(runs: pd.DataFrame) -> pd.DataFrame:
     """Mean, sample std and seed count of :data:`GROUPED` per (mu, b)."""
     cols = [c for c in GROUPED if c in runs.columns]
@@ -420,17 +430,17 @@ def seed_scatter_markdown(groups, reference, label) -> list[str]:
             if math.isfinite(ours) and math.isfinite(m):
                 diffs[q].append(ours - m)
         lines.append(f"| {g['mu']:g} | {g['b']:g} | " + " | ".join(cells) + " |")
-    lines += ["", *systematic_shift_markdown(diffs, {q: label for q, _, label in quantities})]
+    lines += ["", *systematic_shift_markdown(diffs, quantities)]
     return lines + [""]
 
 
-def systematic_shift_markdown(diffs: dict, labels: dict) -> list[str]:
+def systematic_shift_markdown(diffs: dict, quantities) -> list[str]:
     """Whether ours sits off the reference the same way at every point (a sign test).
 
     One point's z says whether it is outside the seed scatter; a difference of one sign at
     nearly every point is a shift even where each z is small. The sign test
     (``scipy.stats.binomtest``, two-sided, ties dropped) gives how likely chance alone is to
-    put that many points on one side."""
+    put that many points on one side. ``quantities``: (column, decimals, label) per measure."""
     n_points = max((len(v) for v in diffs.values()), default=0)
     if n_points < 2:
         return []
@@ -438,14 +448,13 @@ def systematic_shift_markdown(diffs: dict, labels: dict) -> list[str]:
              "reference (sign test: how likely seed scatter alone is to put that many on one side).", "",
              "| quantity | points | mean ours − ref | min | max | above ref | sign test p |",
              "|---|---|---|---|---|---|---|"]
-    for q, v in diffs.items():
-        v = np.asarray(v, float)
+    for q, d, label in quantities:
+        v = np.asarray(diffs.get(q, []), float)
         if len(v) < 2:
             continue
         above, below = int(np.sum(v > 0)), int(np.sum(v < 0))
         p = stats.binomtest(above, above + below, 0.5).pvalue if above + below else math.nan
-        d = 4 if q == "volume_fraction" else 3
-        lines.append(f"| {labels[q]} | {len(v)} | {v.mean():+.{d}f} | {v.min():+.{d}f} | {v.max():+.{d}f} | "
+        lines.append(f"| {label} | {len(v)} | {v.mean():+.{d}f} | {v.min():+.{d}f} | {v.max():+.{d}f} | "
                      f"{above} of {len(v)} | {p:.2g} |")
     return lines
 

@@ -29,7 +29,7 @@ import pandas as pd
 from scipy import stats
 
 from . import io
-from .aggregate import collect_good, seed_stats
+from .aggregate import collect_good, seed_stats, welch_p
 from .errors import PostprocError
 
 #: the protocol choices the paper leaves open, with rollpack's defaults (scripts/rollpack/params.py)
@@ -82,8 +82,7 @@ def _shift(a: pd.Series, b: pd.Series) -> dict:
         m, se_v, _ = seed_stats(a)
         m0, se0, _ = seed_stats(b)
         diff, se = m - m0, math.hypot(se_v, se0)
-        p = (float(stats.ttest_ind(a.to_numpy(float), b.to_numpy(float), equal_var=False).pvalue)
-             if len(a) >= 2 and len(b) >= 2 and se > 0 else math.nan)
+        p = welch_p(a, b) if se > 0 else math.nan
         test = "welch"
     z = diff / se if math.isfinite(se) and se > 0 else math.nan
     return dict(diff=diff, se_diff=se, z=z, p=p, test=test)

@@ -23,7 +23,6 @@ model of a wall layer of fixed width, and its R² says how well it holds.
 from __future__ import annotations
 
 import math
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +30,7 @@ import pandas as pd
 from scipy import stats
 
 from . import io
-from .aggregate import collect_good
+from .aggregate import collect_good, welch_p
 from .errors import PostprocError
 
 MEASURES = (("volume_fraction", "ν"), ("coordination_number", "Z"), ("K", "K"), ("A", "A"),
@@ -49,19 +48,10 @@ def gather(dirs, b: float, mu: float) -> pd.DataFrame:
     return runs.sort_values(["n", "seed"]).reset_index(drop=True)
 
 
-def welch_p(a, b) -> float:
-    """Two-sided p of Welch's t-test between two sets of runs (nan with < 2 runs in either)."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    if len(a) < 2 or len(b) < 2:
-        return math.nan
-    with warnings.catch_warnings():  # runs that agree to roundoff: scipy warns, and p says so
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
-
-
 def by_size(runs: pd.DataFrame) -> pd.DataFrame:
     rows = []
-    largest = runs[runs["n"] == runs["n"].max()]
+    n_max = runs["n"].max()
+    largest = runs[runs["n"] == n_max]
     for n, g in runs.groupby("n"):
         row = {"n": int(n), "n_runs": len(g)}
         for col, _ in MEASURES:
@@ -70,7 +60,7 @@ def by_size(runs: pd.DataFrame) -> pd.DataFrame:
             row[f"{col}_mean"] = float(np.mean(v)) if len(v) else math.nan
             row[f"{col}_std"] = std
             row[f"{col}_se"] = std / math.sqrt(len(v)) if len(v) > 1 else math.nan
-            row[f"{col}_p_vs_largest"] = (math.nan if n == largest["n"].iloc[0]
+            row[f"{col}_p_vs_largest"] = (math.nan if n == n_max
                                           else welch_p(v, largest[col].dropna()))
         rows.append(row)
     return pd.DataFrame(rows)

@@ -596,11 +596,11 @@ def test_systematic_shift_is_a_sign_test_over_the_points():
     three below: p = 1."""
     lines = aggregate.systematic_shift_markdown(
         {"K": [0.01, 0.02, 0.005, 0.03, 0.01, 0.001], "A": [0.1, -0.1, 0.2, -0.2, 0.05, -0.05]},
-        {"K": "K", "A": "A"})
+        (("K", 3, "K"), ("A", 3, "A")))
     rows = {l.split(" | ")[0].strip("| "): l.split(" | ") for l in lines if l.startswith("| K") or l.startswith("| A")}
     assert rows["K"][5] == "6 of 6" and float(rows["K"][6].strip(" |")) == pytest.approx(2 / 2 ** 6, abs=5e-4)
     assert rows["A"][5] == "3 of 6" and float(rows["A"][6].strip(" |")) == pytest.approx(1.0)
-    assert aggregate.systematic_shift_markdown({"K": [0.01]}, {"K": "K"}) == []
+    assert aggregate.systematic_shift_markdown({"K": [0.01]}, (("K", 3, "K"),)) == []
 
 
 def test_pfn_relative_std_of_an_exponential_is_one():
