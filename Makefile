@@ -18,10 +18,10 @@ TABLE   ?= params/smoke.table
 SWEEP   ?= runs/$(basename $(notdir $(TABLE)))
 JOBS    ?= $(shell nproc)
 
-.PHONY: setup test run pack analyze sweep sweep-slurm paper seeds size choices bench bench-quick clean help
+.PHONY: setup test run pack analyze sweep sweep-slurm paper seeds size plateau choices bench bench-quick clean help
 
 help:
-	@echo "make setup | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | size | choices | bench | bench-quick"
+	@echo "make setup | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | size | plateau | choices | bench | bench-quick"
 
 # install whichever of the Debian packages $(1) are missing, with apt-get as root or through sudo
 define apt_install
@@ -113,6 +113,12 @@ seeds: setup
 size: setup
 	$(call study,params/size.table,size)
 	$(PY) -m postproc size docs/size docs/size $(if $(wildcard docs/paper/summary.csv),docs/paper)
+
+# the mu = 0.08 plateau, (b, mu) = (0.15, 0.08), over 3 seeds at full size (params/plateau.table;
+# seed 1 is docs/paper/'s row) against its 3 seeds at 2,000 disks (docs/seeds/)
+plateau: setup
+	$(call study,params/plateau.table,plateau)
+	$(PY) -m postproc size --b 0.15 --mu 0.08 docs/plateau docs/plateau $(wildcard docs/seeds docs/paper)
 
 # the protocol's open choices, one at a time, against docs/seeds/'s runs (params/choices.table)
 choices: setup

@@ -186,3 +186,17 @@ def test_a_fresh_checkout_resumes_from_the_published_rows(tmp_path):
     assert len(pd.read_csv(docs / "summary.csv")) == 2
     r = sweep(table, tmp_path / "third", "--published", docs)
     assert r.returncode == 0 and "2 finished already, 0 to run" in r.stdout, r.stdout + r.stderr
+
+
+@pytest.mark.parametrize("table", sorted(p for p in os.listdir(os.path.join(runs.ROOT, "params"))
+                                         if p.endswith(".table")))
+def test_every_committed_table_is_a_sweep_whose_rows_are_valid_and_distinct(table):
+    """Each make target's table (params/*.table) must pass the checks a sweep makes before it
+    starts, and so must each row's parameters; two rows with one folder would overwrite each
+    other's run."""
+    from rollpack import params
+    t = sw.read_table(os.path.join(runs.ROOT, "params", table))
+    for row in t.rows:
+        params.validate(sw.row_values(row, "native"))
+    names = [sw.row_name(row, "native") for row in t.rows]
+    assert len(set(names)) == len(names), f"{table}: rows share a folder"
