@@ -258,6 +258,25 @@ def k_a_fit_errors(runs):
     return f.stderr, f.intercept_stderr
 
 
+def k_a_fit_subsets(runs):
+    """The K-A line over all runs, each μ alone and μ above the smallest: [(label, n_runs,
+    alpha, alpha_se, beta, beta_se, r2)], a subset with fewer than 3 usable runs left out. The
+    paper does not say which runs its Fig. 9 fits, and its later text speaks only of μ = 0.36:
+    which subset reproduces its α and β is evidence of what it fitted."""
+    ok = runs[["mu", "A", "K"]].astype(float).dropna()
+    mus = sorted(ok["mu"].unique())
+    subsets = [("all runs", ok)] + [(f"μ = {mu:g}", ok[ok["mu"] == mu]) for mu in mus]
+    if len(mus) > 2:
+        subsets.append((f"μ ≥ {mus[1]:g}", ok[ok["mu"] >= mus[1]]))
+    out = []
+    for label, d in subsets:
+        if len(d) < 3 or d["A"].nunique() < 2:
+            continue
+        f = stats.linregress(d["A"], d["K"])
+        out.append((label, len(d), -f.slope, f.stderr, f.intercept, f.intercept_stderr, f.rvalue ** 2))
+    return out
+
+
 def nu_z_fit(runs):
     """Single ν(Z) fit over all runs: quadratic, linear with 2 distinct Z."""
     z = runs["coordination_number"].to_numpy(float)
@@ -510,6 +529,12 @@ def comparison_markdown(runs, groups, skipped, reference=None, reference_label="
         lines += ["", f"Standard errors of our fit (`scipy.stats.linregress`): α ± {a_se:.3f}, "
                   f"β ± {b_se:.3f}; the paper's α is {(PAPER['alpha'] - alpha) / a_se:+.1f} and its β "
                   f"{(PAPER['beta'] - beta) / b_se:+.1f} of them from ours."]
+    subsets = k_a_fit_subsets(good)
+    if len(subsets) > 1:
+        lines += ["", "The paper does not say which runs its fit is over. The same fit over parts of ours:",
+                  "", "| runs | n | α | β | R² |", "|---|---|---|---|---|"]
+        for label, n, a, a_se, b, b_se, rr in subsets:
+            lines.append(f"| {label} | {n} | {a:.3f} ± {a_se:.3f} | {b:.3f} ± {b_se:.3f} | {rr:.3f} |")
     lines += ["", "Isotropic theory for comparison: K = (1 − A/2)/(1 + A/2) "
               "(slope −1 and intercept 1 at A = 0).", ""]
 

@@ -679,3 +679,18 @@ def test_a_choice_is_judged_seed_by_seed_when_the_seeds_match():
     assert math.isnan(shift(variant.iloc[:1], base, "K")["p"])  # one run: no test
     more = pd.concat([base, pd.DataFrame(dict(seed=[7], K=[0.9]))])  # defaults ran one seed more
     assert shift(variant, more, "K") == pytest.approx(r)  # paired over the variant's seeds
+
+
+def test_k_a_fit_subsets_fit_each_mu_on_its_own_line():
+    """Two μ on lines of different slope, and one point too few for a line: each μ's fit finds its
+    own line, the fit over all runs neither, and a μ with 2 runs is left out."""
+    A = np.linspace(0.1, 0.4, 5)
+    runs = pd.concat([pd.DataFrame({"mu": 0.36, "A": A, "K": 0.9 - 1.0 * A}),
+                      pd.DataFrame({"mu": 0.7, "A": A, "K": 1.1 - 2.0 * A}),
+                      pd.DataFrame({"mu": 0.08, "A": [0.1, 0.2], "K": [0.8, 0.7]})])
+    fits = {label: (n, a, b, rr) for label, n, a, _, b, _, rr in aggregate.k_a_fit_subsets(runs)}
+    assert set(fits) == {"all runs", "μ = 0.36", "μ = 0.7", "μ ≥ 0.36"}
+    assert fits["μ = 0.36"] == pytest.approx((5, 1.0, 0.9, 1.0))
+    assert fits["μ = 0.7"] == pytest.approx((5, 2.0, 1.1, 1.0))
+    assert fits["μ ≥ 0.36"][0] == 10 and fits["μ ≥ 0.36"][3] < 0.9
+    assert fits["all runs"][0] == 12
