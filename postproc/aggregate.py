@@ -249,13 +249,19 @@ def k_a_fit(runs):
     return -fit["coef"][0], fit["coef"][1], fit["r2"], fit
 
 
-def k_a_fit_errors(runs):
-    """Standard errors (alpha, beta) of the K-A line, or None with fewer than 3 usable runs."""
+def _k_a_line(runs):
+    """scipy's linregress of K on A over the usable runs, or None with fewer than 3 of them or
+    a single value of A."""
     ok = runs[["A", "K"]].astype(float).dropna()
     if len(ok) < 3 or ok["A"].nunique() < 2:
         return None
-    f = stats.linregress(ok["A"], ok["K"])
-    return f.stderr, f.intercept_stderr
+    return stats.linregress(ok["A"], ok["K"]), len(ok)
+
+
+def k_a_fit_errors(runs):
+    """Standard errors (alpha, beta) of the K-A line, or None with fewer than 3 usable runs."""
+    line = _k_a_line(runs)
+    return None if line is None else (line[0].stderr, line[0].intercept_stderr)
 
 
 def k_a_fit_subsets(runs):
@@ -263,17 +269,16 @@ def k_a_fit_subsets(runs):
     alpha, alpha_se, beta, beta_se, r2)], a subset with fewer than 3 usable runs left out. The
     paper does not say which runs its Fig. 9 fits, and its later text speaks only of μ = 0.36:
     which subset reproduces its α and β is evidence of what it fitted."""
-    ok = runs[["mu", "A", "K"]].astype(float).dropna()
-    mus = sorted(ok["mu"].unique())
-    subsets = [("all runs", ok)] + [(f"μ = {mu:g}", ok[ok["mu"] == mu]) for mu in mus]
+    mus = sorted(runs["mu"].astype(float).dropna().unique())
+    subsets = [("all runs", runs)] + [(f"μ = {mu:g}", runs[runs["mu"] == mu]) for mu in mus]
     if len(mus) > 2:
-        subsets.append((f"μ ≥ {mus[1]:g}", ok[ok["mu"] >= mus[1]]))
+        subsets.append((f"μ ≥ {mus[1]:g}", runs[runs["mu"] >= mus[1]]))
     out = []
     for label, d in subsets:
-        if len(d) < 3 or d["A"].nunique() < 2:
-            continue
-        f = stats.linregress(d["A"], d["K"])
-        out.append((label, len(d), -f.slope, f.stderr, f.intercept, f.intercept_stderr, f.rvalue ** 2))
+        line = _k_a_line(d)
+        if line is not None:
+            f, n = line
+            out.append((label, n, -f.slope, f.stderr, f.intercept, f.intercept_stderr, f.rvalue ** 2))
     return out
 
 
