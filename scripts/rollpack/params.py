@@ -22,6 +22,7 @@ STUDY_WIDTH = 0.200
 STUDY_HEIGHT = 0.160
 
 DEFAULTS = dict(
+    scenario="packing",    # what the run does (rollpack.scenario.SCENARIOS): packing, the study's
     b=0.0,                 # rolling friction coefficient: contact diameter a = b*d_min, 0 <= b <= 1
     mu=0.36,               # Coulomb friction coefficient between particles
     n=STUDY_N,             # number of disks
@@ -105,7 +106,7 @@ _NUMERIC = [k for k, v in DEFAULTS.items() if isinstance(v, (int, float)) and no
 
 
 #: the rule each checked parameter must meet: (name, test of the merged parameters, what it must be);
-#: validate() also checks that numbers are finite, integers whole, the engine known, dt below the
+#: validate() also checks that numbers are finite, integers whole, the scenario and engine known, dt below the
 #: stability limit, out a folder name and the box big enough
 RULES = [
     ("b", lambda p: 0 <= p["b"] <= 1, "must lie in [0, 1]"),
@@ -151,6 +152,10 @@ def validate(given: dict) -> dict:
         v = p[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ParameterError(f"parameter {k} must be a finite number, got {v!r}")
+    from .scenario import SCENARIOS
+    if not isinstance(p["scenario"], str) or p["scenario"] not in SCENARIOS:
+        raise ParameterError(f"parameter scenario={p['scenario']!r} is not a scenario; choose one of "
+                             f"{', '.join(sorted(SCENARIOS))}")
     from .engines import ENGINES
     if p["engine"] not in ENGINES:
         raise ParameterError(f"parameter engine={p['engine']!r} is not an engine; choose one of {', '.join(ENGINES)}")

@@ -1,41 +1,35 @@
-"""The packing protocol as a sequence of phases.
+"""The driver: runs a scenario's phases (rollpack.scenario) on one engine, and saves them.
 
-placement -> deposition -> deposition_equilibrium -> [export deposited/]
-          -> compression -> compression_equilibrium -> [export final state]
+For each phase of the run's scenario, in order:
 
-* deposition: gravity on, the study's local damping (0.2, sparing gravity),
-  until steady (see steady.py).
-* *_equilibrium: the same damping made to act on the whole force
-  (dampGravity = True), until steady again. Damping that spares gravity lets a
-  disk rest with its contact forces anywhere in a +-20 % band around its weight
-  (YADE settles near 1.25 m*g), so the floor can carry up to 25 % more than the
-  packing weighs; with the whole force damped, rest means static equilibrium.
-  The exported states are those equilibria. With equilibrium=none (the paper as
-  written) there are no such phases: each state is exported as soon as its phase
-  is steady, damping sparing gravity to the end.
-* compression: the top wall starts where the highest disk just touches it and
-  is moved by a servo (engine.start_top_servo) that holds the force on it at
-  F = sigma_v*width, approaching at most servo_speed; gravity stays on; until
-  steady and sigma_v within sigma_tol of the target.
+* enter: apply the phase's entry actions, reset the steady test, checkpoint;
+* loop: run sample_interval of simulated time, take a history sample (the scenario's
+  measures), feed the steady test (rollpack.steady), apply the phase's controls, and end
+  the phase when it is steady and its own end conditions hold (or, unconverged, after
+  max_phase_time); print progress and checkpoint every checkpoint_interval wall-clock
+  seconds on the way;
+* end: record its steps, simulated time and convergence, export its state if it
+  declares an export, checkpoint, go to the next.
 
-The protocol talks to the engine only through the seam of rollpack.engines and never
-knows which engine it has; every measure (nu, Z, energies, stresses) is computed here
+The final state is exported after the last phase. The checkpoint's state.json names the
+phase it stopped in, so a run resumes in the middle of any phase. The driver knows no
+phase by name: what a phase does is its declaration.
+
+The driver talks to the engine only through the seam of rollpack.engines and never
+knows which engine it has; every measure (nu, Z, energies, stresses) is computed
 from the engine's snapshots (rollpack.snapshot), so both engines are measured alike.
 """
 from __future__ import annotations
 
-import math
 import os
 import time
 
-import numpy as np
-
 from . import engines, export
+from . import scenario as scenarios
 from . import snapshot as snap
 from .faults import maybe_die
 from .model import CheckpointMismatch, ContactModel, Dynamics
 from .params import DEFAULTS, box_size, mean_disk_area
-from .placement import number_by_column, place_disks
 from . import runfolder
 from .runfolder import RunFolder, provenance
 from .steady import SteadyState
@@ -44,7 +38,8 @@ from .steady import SteadyState
 #: (threads too: a fixed thread count gives the same result whatever the count)
 OPERATIONAL = {"out", "checkpoint_interval", "progress_interval", "threads"}
 
-PHASES = ("deposition", "deposition_equilibrium", "compression", "compression_equilibrium")
+#: the phase names of the default study (packing, equilibrium=whole_force), for readers of its runs
+PHASES = tuple(ph.name for ph in scenarios.PACKING.phases(DEFAULTS))
 
 
 def log(msg: str) -> None:
@@ -52,9 +47,15 @@ def log(msg: str) -> None:
 
 
 class Protocol:
-    def __init__(self, p: dict, folder: RunFolder):
+    """One run of a scenario: `scenario` (a rollpack.scenario.Scenario) or else the one the
+    parameter ``scenario`` names."""
+    log = staticmethod(log)
+
+    def __init__(self, p: dict, folder: RunFolder, scenario: scenarios.Scenario | None = None):
         self.p = p
         self.folder = folder
+        self.scenario = scenario or scenarios.get(p.get("scenario", DEFAULTS["scenario"]))
+        self._phases = tuple(self.scenario.phases(p))
         self.model = ContactModel.study(b=p["b"], mu=p["mu"], kn=p["kn"], ks=p["ks"],
                                         areal_density=p["areal_density"])
         self.dynamics = Dynamics(dt=p["dt"], gravity=p["gravity"], damping=p["damping"], damp_gravity=False)
@@ -64,7 +65,7 @@ class Protocol:
         m_mean = p["areal_density"] * mean_disk_area(p["d_min"], p["d_max"])
         self.ke_ref = p["ke_tol"] * m_mean * max(p["gravity"], 1e-12) * d_mean
         self.steady = SteadyState(p["steady_window"], p["nu_tol"], p["z_tol"], self.ke_ref)
-        self.state = dict(phase=PHASES[0], phase_t0=0.0, phase_iter0=0, entered=False, history=[], phases={},
+        self.state = dict(phase=self._phases[0].name, phase_t0=0.0, phase_iter0=0, entered=False, history=[], phases={},
                           wall_seconds=0.0)
         self._t_wall0 = time.time()
         self._last_ckpt = time.time()
@@ -77,21 +78,9 @@ class Protocol:
         return engines.engine_options(self.p["engine"], self.p)
 
     def place(self) -> None:
-        p = self.p
-        t0 = time.time()
-        x, y, r = place_disks(p["n"], self.width, self.box_height, p["d_min"], p["d_max"], p["seed"])
-        x, y, r = number_by_column(x, y, r, 2 * p["d_max"])
-        eng = engines.create(p["engine"], self.model, self.dynamics, **self._engine_options())
-        eng.add_disks(x, y, r)
-        eng.add_wall("bottom", 0.0)
-        eng.add_wall("left", 0.0)
-        eng.add_wall("right", self.width)
-        eng.start()
-        self.engine = eng
+        """The scenario's build step: the engine with its disks and walls, started."""
+        self.engine = self.scenario.build(self)
         self.state["revisions"] = [runfolder.PROCESS_REVISION]  # the code that starts the run
-        filling = float(np.sum(np.pi * r * r)) / (self.width * self.box_height)
-        log(f"placed {p['n']} disks in a {self.width * 1e3:.1f} x {self.box_height * 1e3:.1f} mm box "
-            f"(filling {filling:.1%}) in {time.time() - t0:.1f} s")
 
     def resume(self, state: dict, scene: str) -> None:
         written_by = state.get("engine", "yade")
@@ -111,33 +100,24 @@ class Protocol:
 
     # -- measurements --------------------------------------------------------------
 
-    def measure(self, motion: bool = True) -> dict:
-        """One history sample (plus motion_energy for the steady test when `motion`)."""
+    def measure(self, motion: bool = True) -> tuple:
+        """(one history sample of the scenario's measures, the snapshot it was taken from);
+        with `motion`, the sample also holds motion_energy [J], for the steady test."""
         s = self.engine.snapshot()
-        b = s.bodies
-        x, y, r = b["x"], b["y"], b["radius"]
-        walls = s.wall_positions()
-        top = walls.get("top", float(np.max(y + r)))
-        height = top - walls["bottom"]
-        sv, sh = snap.stresses(s.wall_forces(), self.width, height)
-        n = len(r)
-        # a disk whose centre left the box has gone through a wall
-        outside = int(np.count_nonzero((x < 0) | (x > self.width) | (y < walls["bottom"]) | (y > top)))
-        self.state["max_outside"] = max(self.state.get("max_outside", 0), outside)
-        return dict(step=s.iter, time=s.time, phase=self.state["phase"],
-                    volume_fraction=float(np.sum(np.pi * r * r)) / (self.width * height),
-                    coordination_number=snap.coordination_number(s), sigma_v=sv, sigma_h=sh,
-                    kinetic_energy=snap.kinetic_energy(s),
-                    unbalanced_force=snap.unbalanced_force(s, self.p["gravity"]), top_y=top,
-                    **({"motion_energy": snap.motion_energy(s)} if motion else {})), s
+        m = self.scenario.measure(self, s)
+        if motion:
+            m["motion_energy"] = snap.motion_energy(s)
+        return m, s
 
     # -- running -------------------------------------------------------------------
 
     def phases(self) -> tuple:
-        """This run's phases: PHASES, without the equilibrium ones for equilibrium=none."""
-        if self.p["equilibrium"] == "none":
-            return tuple(ph for ph in PHASES if not ph.endswith("_equilibrium"))
-        return PHASES
+        """This run's phase names, in order (its scenario's phases for its parameters)."""
+        return tuple(ph.name for ph in self._phases)
+
+    def current(self) -> scenarios.Phase:
+        """The phase the run is in (by the name its state, and so its checkpoint, records)."""
+        return self._phases[self.phases().index(self.state["phase"])]
 
     def run(self) -> dict:
         while self.state["phase"] != "done":
@@ -145,12 +125,9 @@ class Protocol:
         return self.finish()
 
     def enter_phase(self) -> None:
-        eng, ph = self.engine, self.state["phase"]
-        if ph == "compression":
-            b = eng.snapshot(contacts=False).bodies
-            eng.add_wall("top", float(np.max(b["y"] + b["radius"])))
-            eng.start_top_servo(self.p["sigma_v"] * self.width, self.p["servo_speed"])
-        eng.set_damp_gravity(ph.endswith("_equilibrium"))
+        eng = self.engine
+        for action in self.current().on_entry:
+            action.apply(self)
         self.state.update(entered=True, phase_t0=eng.time, phase_iter0=eng.iter)
         self.steady.reset()
         self.checkpoint()
@@ -159,8 +136,7 @@ class Protocol:
         p, eng = self.p, self.engine
         if not self.state["entered"]:
             self.enter_phase()
-        ph = self.state["phase"]
-        loaded = ph.startswith("compression")
+        phase = self.current()
         steps = max(1, int(round(p["sample_interval"] / p["dt"])))
         samples = 0
         while True:
@@ -172,13 +148,15 @@ class Protocol:
             self.state["history"].append(m)
             samples += 1
             if samples == 2:  # fault injection: a kill in the middle of this phase
-                maybe_die(f"phase:{ph}")
+                maybe_die(f"phase:{phase.name}")
             self.steady.add(m["time"], m["volume_fraction"], m["coordination_number"],
                             m.pop("motion_energy") / snapshot.n_disks)
-            sigma_ok = (not loaded) or abs(m["sigma_v"] - p["sigma_v"]) <= p["sigma_tol"] * p["sigma_v"]
-            steady = self.steady.is_steady() and sigma_ok
+            for control in phase.control:
+                control.apply(self, m)
+            off = [c.off for c in phase.until if not c.holds(self, m)]
+            steady = self.steady.is_steady() and not off
             timed_out = eng.time - self.state["phase_t0"] >= p["max_phase_time"]
-            self.progress(m, sigma_ok)
+            self.progress(m, off)
             if steady or timed_out:
                 self.end_phase(converged=steady)
                 return
@@ -192,14 +170,16 @@ class Protocol:
                                         time=eng.time - self.state["phase_t0"], converged=bool(converged))
         log(f"{ph} {'steady' if converged else 'NOT steady (max_phase_time reached)'} after "
             f"{self.state['phases'][ph]['steps']} steps, {self.state['phases'][ph]['time']:.4f} s simulated")
-        phases = self.phases()
-        if ph == [q for q in phases if q.startswith("deposition")][-1]:
-            self.export(os.path.join(self.folder.path, "deposited"), final=False)
+        phases, declared = self.phases(), self.current().export
+        if declared:
+            self.export(os.path.join(self.folder.path, declared), final=False, state=declared)
         nxt = phases.index(ph) + 1
         self.state.update(phase=phases[nxt] if nxt < len(phases) else "done", entered=False)
         self.checkpoint()
 
-    def progress(self, m: dict, sigma_ok: bool) -> None:
+    def progress(self, m: dict, off: list) -> None:
+        """A progress line every progress_interval wall-clock seconds; `off`: what the
+        phase's end conditions lack."""
         now = time.time()
         if now - self._last_progress < self.p["progress_interval"]:
             return
@@ -210,13 +190,13 @@ class Protocol:
         s = self.steady.status()
         t_phase = m["time"] - self.state["phase_t0"]
         left = max(self.p["steady_window"] - t_phase, 0.0)
-        if self.state["phase"] == "deposition":
-            # a disk at the top of the box needs about sqrt(2H/g) to land
-            left = max(left, math.sqrt(2 * self.box_height / max(self.p["gravity"], 1e-12)) - t_phase)
+        least = self.current().lasts_at_least
+        if least is not None:
+            left = max(left, least(self) - t_phase)
         eta = left / self.p["dt"] / rate if rate > 0 else float("inf")
         log(f"[{self.state['phase']}] t={m['time']:.4f} s  {rate:,.0f} steps/s  nu={m['volume_fraction']:.4f}  "
             f"Z={m['coordination_number']:.3f}  sigma_v={m['sigma_v']:.4g} N/m  dnu={s['d_nu']:.1e}  "
-            f"dZ={s['d_z']:.2g}  KE/ref={s['ke'] / self.ke_ref:.2g}{'' if sigma_ok else '  (sigma_v off target)'}  "
+            f"dZ={s['d_z']:.2g}  KE/ref={s['ke'] / self.ke_ref:.2g}{''.join(f'  ({o})' for o in off)}  "
             f"phase time left >= {eta:.0f} s")
 
     # -- saving --------------------------------------------------------------------
@@ -230,27 +210,23 @@ class Protocol:
         self.folder.save_checkpoint(self.engine, self.state)
         self._last_ckpt = time.time()
 
-    def summary(self, m: dict, final: bool, snapshot) -> dict:
+    def summary(self, m: dict, final: bool, snapshot, state: str | None = None) -> dict:
+        """The parameters, the scenario's measures of sample `m`, the phases so far and where
+        the time went; `state` names the exported state (default: final, or deposited)."""
         p, phases = self.p, self.state["phases"]
-        sv, sh = m["sigma_v"], m["sigma_h"]
-        done = [ph for ph in PHASES if ph in phases]
+        done = [ph for ph in self.phases() if ph in phases]
         s = dict(p)
-        s.update(n_particles=snapshot.n_disks, width=self.width,
-                 height=m["top_y"] - snapshot.wall_positions()["bottom"],
-                 volume_fraction=m["volume_fraction"], coordination_number=m["coordination_number"],
-                 sigma_v=sv, sigma_h=sh, K=(sh / sv) if sv > 0 else None,
-                 phases={ph: phases[ph] for ph in done},
+        s.update(self.scenario.summarize(self, m, snapshot))
+        s.update(phases={ph: phases[ph] for ph in done},
                  converged=all(phases[ph]["converged"] for ph in done),
                  steps=self.engine.iter, simulated_time=self.engine.time,
                  wall_clock_seconds=self.state.get("wall_seconds", 0.0) + time.time() - self._t_wall0,
-                 state="final" if final else "deposited", finished=final,
-                 max_particles_outside_box=self.state.get("max_outside", 0),
+                 state=state or ("final" if final else "deposited"), finished=final,
                  # where the wall time went (this process and the ones it resumed from)
                  seconds_in_engine=self.state.get("seconds_in_engine", 0.0),
                  seconds_outside_engine=self.state.get("seconds_outside_engine", 0.0),
                  seconds_in_kr_pass=self._timings().get("kr_pass", 0.0),
-                 engine_seconds=self._timings(),
-                 coordination_number_note="2M/N over all disks; rattler-free Z is post-processing's")
+                 engine_seconds=self._timings())
         s.update(provenance(self.engine, self.state.get("revisions")))
         return s
 
@@ -260,13 +236,13 @@ class Protocol:
         now = self.engine.timings()
         return {k: before.get(k, 0.0) + now.get(k, 0.0) for k in set(before) | set(now)}
 
-    def export(self, folder: str, final: bool) -> dict:
+    def export(self, folder: str, final: bool, state: str | None = None) -> dict:
         m, s = self.measure(motion=False)
-        summary = self.summary(m, final, s)
+        summary = self.summary(m, final, s, state)
         particles = {k: s.bodies[k] for k in export.PARTICLE_COLUMNS}
         export.write_state(folder, particles, s.contacts, s.wall_forces(), s.wall_positions(),
                            history=self.state["history"], summary=summary, vtk=final)
-        log(f"exported {'final' if final else 'deposited'} state to {folder}")
+        log(f"exported {summary['state']} state to {folder}")
         return summary
 
     def finish(self) -> dict:

@@ -1,0 +1,41 @@
+"""What a run of disks in a box measures: one history sample, and the measured part of
+its summary. SI units: stresses in N/m (force per unit length of wall), energies in J.
+
+Every measure is computed from the engine's snapshot (rollpack.snapshot), never asked
+of the engine, so both engines are measured alike. A scenario names these functions as
+what it measures (rollpack.scenario); the driver (rollpack.protocol) only records them.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import snapshot as snap
+
+
+def box_sample(run, s) -> dict:
+    """One history sample of snapshot `s` of `run` (a rollpack.protocol.Protocol): the box's
+    height is the top wall's position when there is one, else the highest disk's top."""
+    b = s.bodies
+    x, y, r = b["x"], b["y"], b["radius"]
+    walls = s.wall_positions()
+    top = walls.get("top", float(np.max(y + r)))
+    height = top - walls["bottom"]
+    sv, sh = snap.stresses(s.wall_forces(), run.width, height)
+    # a disk whose centre left the box has gone through a wall
+    outside = int(np.count_nonzero((x < 0) | (x > run.width) | (y < walls["bottom"]) | (y > top)))
+    run.state["max_outside"] = max(run.state.get("max_outside", 0), outside)
+    return dict(step=s.iter, time=s.time, phase=run.state["phase"],
+                volume_fraction=float(np.sum(np.pi * r * r)) / (run.width * height),
+                coordination_number=snap.coordination_number(s), sigma_v=sv, sigma_h=sh,
+                kinetic_energy=snap.kinetic_energy(s),
+                unbalanced_force=snap.unbalanced_force(s, run.p["gravity"]), top_y=top)
+
+
+def box_summary(run, m: dict, s) -> dict:
+    """The measured part of the summary of an exported state: sample `m` of snapshot `s`."""
+    sv, sh = m["sigma_v"], m["sigma_h"]
+    return dict(n_particles=s.n_disks, width=run.width, height=m["top_y"] - s.wall_positions()["bottom"],
+                volume_fraction=m["volume_fraction"], coordination_number=m["coordination_number"],
+                sigma_v=sv, sigma_h=sh, K=(sh / sv) if sv > 0 else None,
+                max_particles_outside_box=run.state.get("max_outside", 0),
+                coordination_number_note="2M/N over all disks; rattler-free Z is post-processing's")
