@@ -10,7 +10,7 @@
   row's value, '*' for the default, values that are Python expressions). It is
   checked whole before anything runs: an unknown column, a row with too many or
   too few values, a value that is not a number where a number is needed, an
-  engine that does not exist stop the sweep with a message naming table, line
+  engine or a scenario that does not exist stop the sweep with a message naming table, line
   and column.
 * The engine: a table with an ``engine`` column keeps its values; the rows of a
   table without one run on ``--engine`` (default: rollpack.params' default,
@@ -59,6 +59,7 @@ import rollpack_io  # noqa: E402
 from rollpack import table as tables  # noqa: E402
 from rollpack.engines import ENGINES  # noqa: E402  (the names only: no engine is imported)
 from rollpack.params import DEFAULTS  # noqa: E402
+from rollpack.scenario import SCENARIOS  # noqa: E402  (the declarations only: nothing runs)
 from rollpack.params import row_name as _row_name  # noqa: E402
 
 PY = "/usr/bin/python3"
@@ -101,6 +102,9 @@ def read_table(path: str) -> tables.Table:
             if c == "engine" and got not in ENGINES:
                 raise TableError(f"{path}:{row.line}: column engine: {got!r} is not an engine; choose one of "
                                  f"{', '.join(ENGINES)}")
+            if c == "scenario" and got not in SCENARIOS:
+                raise TableError(f"{path}:{row.line}: column scenario: {got!r} is not a scenario; choose one of "
+                                 f"{', '.join(sorted(SCENARIOS))}")
     return t
 
 
