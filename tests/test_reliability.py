@@ -49,6 +49,7 @@ BAD_RUNS = [
     (["max_phase_time=0.04"], "parameter max_phase_time=0.04 must exceed steady_window"),
     (["servo_speed=0"], "parameter servo_speed=0 must be > 0"),
     (["engine=foo"], "parameter engine='foo' is not an engine"),
+    (["scenario=isotropic"], "parameter scenario='isotropic' is not a scenario; choose one of packing"),
     (["threads=0"], "parameter threads=0 must be >= 1"),
     (["threads=1.5"], "parameter threads must be an integer"),
     (["neighbour_skin=0"], "parameter neighbour_skin=0 must be nonzero"),
@@ -108,6 +109,7 @@ BAD_TABLES = [
     ("b mu\n0.1 lots\n", "column mu needs a number"),
     ("b speed\n0.1 3\n", "unknown column(s) speed"),
     ("b mu out\n0.1 0.3 'x'\n", "column out is set by the sweep"),
+    ("b scenario\n0.1 'isotropic'\n", "column scenario: 'isotropic' is not a scenario"),
     ("# only a comment\n", "has no header line"),
     ("b mu\n", "has no rows"),
 ]
