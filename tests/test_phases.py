@@ -297,3 +297,14 @@ def test_the_declared_scenario_resumed_mid_phase_gives_the_straight_run(tmp_path
     assert same_exports(tmp_path / "straight", tmp_path / "crashed", files) == []
     a, b = (json.loads((tmp_path / d / "checkpoint" / "state.json").read_text()) for d in ("straight", "crashed"))
     assert a["press_samples"] == b["press_samples"]  # the control's count came through the checkpoint
+
+
+def test_the_readme_shows_the_packing_declaration_as_it_is():
+    import re
+    with open(os.path.join(runs.ROOT, "README.md")) as f:
+        readme = f.read()
+    with open(scenario.__file__) as f:
+        code = f.read()
+    shown = re.search(r"```python\n(DEPOSITION = .*?)```", readme, re.S)
+    assert shown and "PACKING = Scenario(" in shown.group(1)
+    assert shown.group(1) in code
