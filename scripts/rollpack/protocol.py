@@ -65,8 +65,8 @@ class Protocol:
         m_mean = p["areal_density"] * mean_disk_area(p["d_min"], p["d_max"])
         self.ke_ref = p["ke_tol"] * m_mean * max(p["gravity"], 1e-12) * d_mean
         self.steady = SteadyState(p["steady_window"], p["nu_tol"], p["z_tol"], self.ke_ref)
-        self.state = dict(phase=self._phases[0].name, phase_t0=0.0, phase_iter0=0, entered=False, history=[], phases={},
-                          wall_seconds=0.0)
+        self.state = dict(phase=self._phases[0].name, phase_t0=0.0, phase_iter0=0, entered=False, history=[],
+                          phases={}, wall_seconds=0.0)
         self._t_wall0 = time.time()
         self._last_ckpt = time.time()
         self._last_progress = 0.0
@@ -117,7 +117,11 @@ class Protocol:
 
     def current(self) -> scenarios.Phase:
         """The phase the run is in (by the name its state, and so its checkpoint, records)."""
-        return self._phases[self.phases().index(self.state["phase"])]
+        names = self.phases()
+        if self.state["phase"] not in names:
+            raise CheckpointMismatch(f"the run stopped in phase {self.state['phase']}, which scenario "
+                                     f"{self.scenario.name} does not have (its phases: {', '.join(names)})")
+        return self._phases[names.index(self.state["phase"])]
 
     def run(self) -> dict:
         while self.state["phase"] != "done":
