@@ -64,6 +64,7 @@ def compute(run: io.RunData) -> tuple[dict, np.ndarray]:
     pids = run.particles["id"].to_numpy()
 
     coord = measures.coordination(pids, pc["id1"].to_numpy(), pc["id2"].to_numpy())
+    wc = run.contacts[(run.contacts["kind"] == "wall") & (run.contacts["fn"] > 0)]
     a_c, theta_c = measures.fabric_anisotropy(angle)
     stresses = measures.wall_stresses(run.walls, width, height)
     fn_ang = measures.fn_angular(angle, fn)
@@ -90,8 +91,10 @@ def compute(run: io.RunData) -> tuple[dict, np.ndarray]:
         # extras
         "n_rattlers": coord["n_rattlers"],
         "n_backbone_contacts": coord["n_backbone_contacts"],
-        "n_wall_contacts": int(((run.contacts["kind"] == "wall")
-                                & (run.contacts["fn"] > 0)).sum()),
+        "n_wall_contacts": int(len(wc)),
+        "coordination_number_with_walls": measures.coordination_with_walls(
+            pids, pc["id1"].to_numpy(), pc["id2"].to_numpy(),
+            np.where(np.isin(wc["id1"], pids), wc["id1"], wc["id2"])),
         "mean_fn": fn_ang["mean_fn"],
         "width": width,
         "height": height,

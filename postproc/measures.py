@@ -63,13 +63,15 @@ def force_carrying_particle_contacts(contacts: pd.DataFrame) -> pd.DataFrame:
     return contacts[(contacts["kind"] == "particle") & (contacts["fn"] > 0)]
 
 
-def remove_rattlers(particle_ids, id1, id2, min_contacts: int = 2):
+def remove_rattlers(particle_ids, id1, id2, min_contacts: int = 2, anchors=()):
     """Iteratively strip particles with fewer than ``min_contacts`` contacts.
 
     Parameters
     ----------
     particle_ids : (N,) ids of all particles
     id1, id2 : (M,) contact end points (ids present in ``particle_ids``)
+    anchors : ids among ``particle_ids`` that are never stripped (walls, when
+        wall contacts count towards a particle's degree)
 
     Returns
     -------
@@ -84,10 +86,11 @@ def remove_rattlers(particle_ids, id1, id2, min_contacts: int = 2):
     if (i < 0).any() or (j < 0).any():
         raise ValueError("contact end point not in particle_ids")
     kept = np.ones(len(i), dtype=bool)
+    anchor = np.isin(particle_ids, np.asarray(anchors))
     while True:
         degree = (np.bincount(i[kept], minlength=n)
                   + np.bincount(j[kept], minlength=n))
-        backbone = degree >= min_contacts
+        backbone = (degree >= min_contacts) | anchor
         still = kept & backbone[i] & backbone[j]
         if still.sum() == kept.sum():
             return backbone, kept
@@ -115,6 +118,24 @@ def coordination(particle_ids, id1, id2) -> dict:
         "n_backbone_contacts": m_bb,
         "backbone": backbone,
     }
+
+
+def coordination_with_walls(particle_ids, id1, id2, wall_particle_ids) -> float:
+    """Constraints per particle, 2(M_pp + M_w)/N, over the backbone in which each
+    force-carrying wall contact (one end point in ``wall_particle_ids``, one entry per
+    wall contact) counts towards its particle's degree like a contact with a fixed
+    neighbour. Maxwell's count for frictionless disks: each contact is one constraint
+    and each disk has two degrees of freedom, so a rigid packing has 2(M_pp + M_w)/N >= 4,
+    = 4 when isostatic. Unlike ``coordination`` (particle contacts only, whose Z falls
+    below 4 in a small box because the walls hold part of the packing) it is 4 at any
+    box size. NaN for an empty backbone."""
+    walls = -1 - np.arange(len(wall_particle_ids))  # one fixed node per wall contact
+    ids = np.concatenate([np.asarray(particle_ids), walls])
+    a = np.concatenate([np.asarray(id1), np.asarray(wall_particle_ids)])
+    b = np.concatenate([np.asarray(id2), walls])
+    backbone, kept = remove_rattlers(ids, a, b, anchors=walls)
+    n = int(backbone[:len(particle_ids)].sum())
+    return 2.0 * int(kept.sum()) / n if n else math.nan
 
 
 # --------------------------------------------------------------------------

@@ -198,10 +198,15 @@ class Protocol:
         if least is not None:
             left = max(left, least(self) - t_phase)
         eta = left / self.p["dt"] / rate if rate > 0 else float("inf")
+        # each piece of the steady test against its tolerance (KE as a multiple of its tolerance,
+        # ke_tol*m*g*d per disk), then what the phase still waits for
+        waiting = self.steady.lacking() + list(off)
         log(f"[{self.state['phase']}] t={m['time']:.4f} s  {rate:,.0f} steps/s  nu={m['volume_fraction']:.4f}  "
-            f"Z={m['coordination_number']:.3f}  sigma_v={m['sigma_v']:.4g} N/m  dnu={s['d_nu']:.1e}  "
-            f"dZ={s['d_z']:.2g}  KE/ref={s['ke'] / self.ke_ref:.2g}{''.join(f'  ({o})' for o in off)}  "
-            f"phase time left >= {eta:.0f} s")
+            f"Z={m['coordination_number']:.3f}  sigma_v={m['sigma_v']:.4g} N/m  "
+            f"dnu={s['d_nu']:.1e}/{self.p['nu_tol']:g}  dZ={s['d_z']:.2g}/{self.p['z_tol']:g}  "
+            f"KE/tol={s['ke'] / self.ke_ref:.2g}  "
+            + (f"waiting for: {'; '.join(waiting)}" if waiting else "steady")
+            + (f"  (phase time left >= {eta:.0f} s)" if eta >= 0.5 else ""))
 
     # -- saving --------------------------------------------------------------------
 

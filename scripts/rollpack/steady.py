@@ -52,6 +52,18 @@ class SteadyState:
         zs = [s[2] for s in win]
         return dict(full=full, d_nu=max(nus) - min(nus), d_z=max(zs) - min(zs), ke=self.samples[-1][3])
 
-    def is_steady(self) -> bool:
+    def lacking(self) -> list:
+        """What the criterion still waits for, each with its value against its tolerance
+        (empty when steady), for the progress line: a run that never ends should say why."""
         s = self.status()
-        return s["full"] and s["d_nu"] < self.nu_tol and s["d_z"] < self.z_tol and s["ke"] < self.ke_ref
+        out = [] if s["full"] else ["a full window"]
+        if not s["d_nu"] < self.nu_tol:
+            out.append(f"dnu {s['d_nu']:.2g} >= {self.nu_tol:g}")
+        if not s["d_z"] < self.z_tol:
+            out.append(f"dZ {s['d_z']:.2g} >= {self.z_tol:g}")
+        if not s["ke"] < self.ke_ref:
+            out.append(f"KE {s['ke'] / self.ke_ref:.2g} x its tolerance")
+        return out
+
+    def is_steady(self) -> bool:
+        return not self.lacking()
