@@ -18,7 +18,7 @@ TABLE   ?= params/smoke.table
 SWEEP   ?= runs/$(basename $(notdir $(TABLE)))
 JOBS    ?= $(shell nproc)
 
-.PHONY: setup test run pack analyze sweep sweep-slurm paper seeds size plateau choices bench bench-quick clean help
+.PHONY: setup test run pack analyze sweep sweep-slurm paper seeds size plateau choices frictionless bench bench-quick clean help
 
 help:
 	@echo "make setup | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | size | plateau | choices | bench | bench-quick"
@@ -124,6 +124,18 @@ plateau: setup
 choices: setup
 	$(call study,params/choices.table,choices)
 	$(PY) -m postproc choices docs/choices docs/choices $(if $(wildcard docs/seeds/summary.csv),docs/seeds)
+
+# the frictionless limit (mu = 0, b = 0) at 2,000 disks, seed 7, its energy budget booked step by
+# step (bench/energy_budget.py: about 30 min, a Python call per step; interrupted, it starts again);
+# its small outputs (summaries, analyses, the budget and its figure) in docs/frictionless/
+FRICTIONLESS := runs/frictionless
+frictionless: setup
+	$(PY) bench/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=2000 seed=7 dt=1e-6 out=$(FRICTIONLESS)
+	$(PY) -m postproc analyze $(FRICTIONLESS)
+	@mkdir -p docs/frictionless/deposited
+	cp $(FRICTIONLESS)/summary.json $(FRICTIONLESS)/analysis.json $(FRICTIONLESS)/energy_budget.csv \
+	  $(FRICTIONLESS)/energy_budget.png docs/frictionless/
+	cp $(FRICTIONLESS)/deposited/summary.json $(FRICTIONLESS)/deposited/analysis.json docs/frictionless/deposited/
 
 # benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv), on the native
 # engine, YADE and Debian's LAMMPS (the outside reference; GNU time measures peak RSS).

@@ -32,8 +32,8 @@ samples alone, without the works (YADE's per-step snapshot costs a hundred of it
 """
 from __future__ import annotations
 
-import math
 import os
+import shutil
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -194,6 +194,12 @@ def main(argv) -> int:
     p["out"] = check_output_folder(p["out"])
     folder = RunFolder(p["out"])
     folder.lock()
+    if folder.is_finished() and os.path.exists(os.path.join(p["out"], "energy_budget.csv")):
+        print(f"{p['out']} already holds a finished budget run; nothing to do")
+        return 0
+    # the works are booked in memory from the first step: an interrupted run starts again
+    if os.path.isdir(folder.ckpt):
+        shutil.rmtree(folder.ckpt)
     proto = protocol.Protocol(p, folder)
     proto.place()
     eng = BudgetEngine(proto.engine, p["gravity"], p["dt"], step_by_step=not samples_only)
