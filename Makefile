@@ -125,17 +125,25 @@ choices: setup
 	$(call study,params/choices.table,choices)
 	$(PY) -m postproc choices docs/choices docs/choices $(if $(wildcard docs/seeds/summary.csv),docs/seeds)
 
-# the frictionless limit (mu = 0, b = 0) at 2,000 disks, seed 7, its energy budget booked step by
-# step (bench/energy_budget.py: about 30 min, a Python call per step; interrupted, it starts again);
-# its small outputs (summaries, analyses, the budget and its figure) in docs/frictionless/
+# the frictionless limit (mu = 0, b = 0): 2,000 disks, seed 7, its energies at every history sample
+# (bench/energy_budget.py --samples-only, about 10 min), and 300 disks with every force's work
+# booked step by step (about 5 min, a Python call per step; an interrupted budget run starts
+# again); their small outputs (summaries, analyses, the budgets and their figures) in
+# docs/frictionless/ and docs/frictionless/books-300/
 FRICTIONLESS := runs/frictionless
 frictionless: setup
-	$(PY) bench/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=2000 seed=7 dt=1e-6 out=$(FRICTIONLESS)
-	$(PY) -m postproc analyze $(FRICTIONLESS)
-	@mkdir -p docs/frictionless/deposited
-	cp $(FRICTIONLESS)/summary.json $(FRICTIONLESS)/analysis.json $(FRICTIONLESS)/energy_budget.csv \
-	  $(FRICTIONLESS)/energy_budget.png docs/frictionless/
-	cp $(FRICTIONLESS)/deposited/summary.json $(FRICTIONLESS)/deposited/analysis.json docs/frictionless/deposited/
+	$(PY) bench/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=2000 seed=7 dt=1e-6 out=$(FRICTIONLESS)/n2000 --samples-only
+	$(PY) bench/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=300 seed=7 dt=1e-6 out=$(FRICTIONLESS)/books-300
+	$(call publish_budget,$(FRICTIONLESS)/n2000,docs/frictionless)
+	$(call publish_budget,$(FRICTIONLESS)/books-300,docs/frictionless/books-300)
+
+# a budget run's small outputs, $(1) -> $(2)
+define publish_budget
+	$(PY) -m postproc analyze $(1)
+	@mkdir -p $(2)/deposited
+	cp $(1)/summary.json $(1)/analysis.json $(1)/energy_budget.csv $(1)/energy_budget.png $(2)/
+	cp $(1)/deposited/summary.json $(1)/deposited/analysis.json $(2)/deposited/
+endef
 
 # benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv), on the native
 # engine, YADE and Debian's LAMMPS (the outside reference; GNU time measures peak RSS).

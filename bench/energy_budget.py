@@ -155,32 +155,36 @@ def classify(s) -> dict:
 
 
 def figure(df: pd.DataFrame, path: str) -> None:
-    """Energies against time, one panel per kind, the phases shaded."""
+    """Kinetic energy by kind of disk; each phase's change of total and potential energy
+    from the phase's start (a total that only falls in a phase without moving walls means
+    nothing feeds energy in); and Z. The phases are shaded."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
     t = df["time"]
-    ax[0].semilogy(t, df["kinetic"], label="kinetic, all disks")
+    ax[0].semilogy(t, df["kinetic"], color="k", label="kinetic, all disks")
     for k in CLASSES:
-        ax[0].semilogy(t, df[f"kinetic_{k}"].clip(lower=1e-300), lw=0.7, label=f"kinetic, {k.replace('_', ' ')}")
-    ax[0].set_ylabel("energy [J/m]")
-    ax[0].legend(fontsize=7, ncol=2)
-    ax[1].plot(t, df["potential"] - df["potential"].iloc[0], label="potential - potential(0)")
-    ax[1].plot(t, df["total"] - df["total"].iloc[0], label="total - total(0)")
-    if np.isfinite(df["damping_work"]).any():
-        ax[1].plot(t, df["damping_work"] - df["damping_work"].iloc[0], "--", label="damping work")
-        ax[1].plot(t, -(df["contact_loss"] - df["contact_loss"].iloc[0]), ":", label="- contact loss")
-    ax[1].set_ylabel("energy change [J/m]")
-    ax[1].legend(fontsize=7)
+        ax[0].semilogy(t, df[f"kinetic_{k}"], lw=0.6, label=f"kinetic, {k.replace('_', ' ')}")
+    top = float(df["kinetic"].max())
+    ax[0].set_ylim(max(float(df["kinetic"][df["kinetic"] > 0].min()), top * 1e-12) / 3, top * 3)
+    ax[0].set_ylabel("kinetic energy [J/m]")
+    ax[0].legend(fontsize=7, ncol=3)
+    phases = list(df.groupby("phase", sort=False))
+    for k, (ph, d) in enumerate(phases):
+        for col, style in (("total", "-"), ("potential", "--")):
+            ax[1].plot(d["time"], d[col] - d[col].iloc[0], style, color=f"C{k}",
+                       label=f"{col}, {ph.replace('_', ' ')}")
+    ax[1].set_yscale("symlog", linthresh=1e-7)
+    ax[1].set_yticks([-1, -1e-2, -1e-4, -1e-6, 0, 1e-6, 1e-4, 1e-2, 1])
+    ax[1].set_ylabel("change since the phase began [J/m]")
+    ax[1].legend(fontsize=6, ncol=2)
     ax[2].plot(t, df["coordination_number"], lw=0.7)
     ax[2].set_ylabel("Z = 2M/N (rattlers in)")
     ax[2].set_xlabel("simulated time [s]")
     for a in ax:
-        for k, (ph, d) in enumerate(df.groupby("phase", sort=False)):
+        for k, (ph, d) in enumerate(phases):
             a.axvspan(d["time"].iloc[0], d["time"].iloc[-1], color="0.9" if k % 2 else "0.97", zorder=0)
-            if a is ax[0]:
-                a.text(d["time"].iloc[0], a.get_ylim()[1], ph.replace("_", " "), fontsize=6, va="top", rotation=90)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
