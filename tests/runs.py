@@ -45,3 +45,17 @@ def wait_all(procs: dict) -> dict:
 def summary(folder: str) -> dict:
     with open(os.path.join(folder, "summary.json")) as f:
         return json.load(f)
+
+
+def standin_params(out, **kw) -> dict:
+    """Validated parameters of a 30-disk stand-in run: the protocol in milliseconds."""
+    from rollpack import params
+    return params.validate(dict(engine="standin", n=30, out=str(out), dt=1e-6, progress_interval=1e9, **kw))
+
+
+def straight_run(out, **kw) -> dict:
+    """A stand-in run from start to end in this process, never interrupted; its summary."""
+    from rollpack import protocol
+    os.makedirs(out, exist_ok=True)
+    assert protocol.main_run(standin_params(out, **kw), str(out)) == 0
+    return summary(out)

@@ -16,6 +16,7 @@ import sweep as sw
 from rollpack import params, protocol, scenario
 from rollpack.engines.standin import StandInEngine
 from rollpack.runfolder import RunFolder
+from runs import standin_params as run_params, straight_run as straight, summary as read_summary
 
 #: the exported files that must agree byte for byte between runs that should be the same
 EXPORTS = ("particles.csv", "contacts.csv", "walls.csv", "history.csv", "particles.vtk",
@@ -23,21 +24,6 @@ EXPORTS = ("particles.csv", "contacts.csv", "walls.csv", "history.csv", "particl
 #: summary keys that differ between two runs of the same parameters (clock, command, folder)
 RUN_TO_RUN = {"wall_clock_seconds", "seconds_in_engine", "seconds_outside_engine", "seconds_in_kr_pass",
               "engine_seconds", "command", "out"}
-
-
-def run_params(out, **kw):
-    return params.validate(dict(engine="standin", n=30, out=str(out), dt=1e-6, progress_interval=1e9, **kw))
-
-
-def straight(out, **kw) -> dict:
-    os.makedirs(out, exist_ok=True)
-    assert protocol.main_run(run_params(out, **kw), str(out)) == 0
-    return read_summary(out)
-
-
-def read_summary(folder) -> dict:
-    with open(os.path.join(folder, "summary.json")) as f:
-        return json.load(f)
 
 
 def walls(folder) -> pd.DataFrame:

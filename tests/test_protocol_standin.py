@@ -13,24 +13,10 @@ from rollpack import params, protocol, snapshot
 from rollpack.engines.standin import StandInEngine
 from rollpack.model import CheckpointMismatch, ContactModel, Dynamics
 from rollpack.runfolder import RunFolder
+from runs import standin_params as run_params, straight_run, summary as read_summary
 
 FILES = ("particles.csv", "contacts.csv", "walls.csv", "history.csv", "summary.json")
 MEASURES = ("volume_fraction", "coordination_number", "K", "sigma_v", "sigma_h", "steps", "simulated_time")
-
-
-def run_params(out, **kw):
-    return params.validate(dict(engine="standin", n=30, out=str(out), dt=1e-6, progress_interval=1e9, **kw))
-
-
-def straight_run(out, **kw) -> dict:
-    os.makedirs(out, exist_ok=True)
-    assert protocol.main_run(run_params(out, **kw), str(out)) == 0
-    return read_summary(out)
-
-
-def read_summary(folder) -> dict:
-    with open(os.path.join(folder, "summary.json")) as f:
-        return json.load(f)
 
 
 def stepwise(out, p):
