@@ -8,6 +8,9 @@ state (bodies, walls, contact histories, forces, geometry) after each chunk.
     /usr/bin/python3 bench/compare_builds.py OLD_BUILD_DIR NEW_BUILD_DIR CHECKPOINT \\
         [--steps 20000] [--chunk 5000] [--threads 1] [--rotation angle]
 
+--rotation names the native_rotation to run in (default: the checkpoint's); a checkpoint
+written in the other mode is refused, so each mode needs a checkpoint of its own.
+
 Each build runs in its own process (both modules are called rollpack_native). Prints, per
 chunk, the largest absolute difference over all arrays and the number of contacts, and exits
 1 if any is nonzero. It also times each build's run() calls (not the state copies), so on a
@@ -30,7 +33,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(os.path.dirname(HERE), "scripts"))
 
 
-def worker(build: str, checkpoint: str, steps: int, chunk: int, threads: int, out: str) -> None:
+def worker(build: str, checkpoint: str, steps: int, chunk: int, threads: int, out: str,
+           rotation: str | None = None) -> None:
     sys.path.insert(0, build)
     import rollpack_native as rn  # first on the path: the module rollpack's native adapter then uses
     from rollpack import engines
@@ -42,7 +46,7 @@ def worker(build: str, checkpoint: str, steps: int, chunk: int, threads: int, ou
     model = ContactModel.study(b=law["b"], mu=law["mu"], kn=law["kn"], ks=law["ks"],
                                areal_density=law["areal_density"])
     eng = engines.load("native", checkpoint, model, Dynamics(**dyn), threads=threads,
-                       native_rotation=meta.get("rotation", "quaternion"))
+                       native_rotation=rotation or meta.get("rotation", "quaternion"))
     e = eng._e
     arrays = {}
     done, k, seconds = 0, 0, 0.0
@@ -72,11 +76,12 @@ def main(argv=None) -> int:
     ap.add_argument("--chunk", type=int, default=5000)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--reps", type=int, default=1)
+    ap.add_argument("--rotation", choices=("angle", "quaternion"), default=None)
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
         worker(a.old if a.worker == "old" else a.new, a.checkpoint, a.steps, a.chunk, a.threads,
-               os.environ["ROLLPACK_COMPARE_OUT"])
+               os.environ["ROLLPACK_COMPARE_OUT"], a.rotation)
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         res, best = {}, {"old": float("inf"), "new": float("inf")}
@@ -84,7 +89,8 @@ def main(argv=None) -> int:
             for which in ("old", "new"):
                 out = os.path.join(tmp, which + ".npz")
                 subprocess.run([sys.executable, __file__, a.old, a.new, a.checkpoint, "--steps", str(a.steps),
-                                "--chunk", str(a.chunk), "--threads", str(a.threads), "--worker", which],
+                                "--chunk", str(a.chunk), "--threads", str(a.threads), "--worker", which,
+                                *(["--rotation", a.rotation] if a.rotation else [])],
                                check=True, env=dict(os.environ, ROLLPACK_COMPARE_OUT=out))
                 res[which] = dict(np.load(out))
                 best[which] = min(best[which], float(res[which].pop("seconds")))

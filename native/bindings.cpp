@@ -124,13 +124,17 @@ py::dict bodies_of(const Engine& e) {
 py::dict walls_of(const Engine& e) {
     std::vector<int64_t> axis;
     std::vector<double> pos, vx, vy, fx, fy, t;
+    std::vector<bool> active;
     for (const Wall& w : e.walls_) {
         axis.push_back(w.axis); pos.push_back(w.pos); vx.push_back(w.vx); vy.push_back(w.vy);
-        fx.push_back(w.fx); fy.push_back(w.fy); t.push_back(w.t);
+        fx.push_back(w.fx); fy.push_back(w.fy); t.push_back(w.t); active.push_back(w.active);
     }
     py::dict d;
     d["axis"] = arr(axis); d["position"] = arr(pos); d["vx"] = arr(vx); d["vy"] = arr(vy);
     d["fx"] = arr(fx); d["fy"] = arr(fy); d["torque"] = arr(t);
+    py::array_t<bool> a(active.size());
+    for (std::size_t k = 0; k < active.size(); ++k) a.mutable_data()[k] = active[k];
+    d["active"] = a;
     return d;
 }
 
@@ -141,9 +145,16 @@ py::dict state_of(const Engine& e) {
     d["contacts"] = contacts_of(e, true);
     py::dict s;
     s["iter"] = e.iter_; s["time"] = e.time_;
-    s["servo_on"] = e.servo_on_; s["servo_wall"] = e.servo_wall_; s["servo_period"] = e.servo_period_;
-    s["servo_iter0"] = e.servo_iter0_; s["servo_force"] = e.servo_force_; s["servo_speed"] = e.servo_speed_;
+    py::list servos;
+    for (const Servo& v : e.servos_) {
+        py::dict sv;
+        sv["wall"] = v.wall; sv["outward"] = v.outward; sv["period"] = v.period; sv["iter0"] = v.iter0;
+        sv["force"] = v.force; sv["speed"] = v.speed;
+        servos.append(sv);
+    }
+    s["servos"] = servos;
     s["damp_gravity"] = e.dynamics().damp_gravity;
+    s["gravity"] = e.dynamics().gravity;
     d["scalars"] = s;
     return d;
 }
@@ -165,10 +176,18 @@ void set_state(Engine& e, py::dict d) {
     auto ax = vec<int64_t>(wd["axis"]);
     auto pos = vecd(wd, "position"), wvx = vecd(wd, "vx"), wvy = vecd(wd, "vy"), fx = vecd(wd, "fx"),
          fy = vecd(wd, "fy"), t = vecd(wd, "torque");
+    // checkpoints from before walls could be removed have no "active": every wall is
+    std::vector<bool> act_w(ax.size(), true);
+    if (wd.contains("active")) {
+        auto a = vec<bool>(wd["active"]);
+        if (a.size() != ax.size()) throw std::invalid_argument("checkpoint: wall arrays differ in length");
+        act_w.assign(a.begin(), a.end());
+    }
     e.walls_.clear();
     for (std::size_t k = 0; k < ax.size(); ++k) {
         Wall W;
         W.axis = int(ax[k]); W.pos = pos[k]; W.vx = wvx[k]; W.vy = wvy[k]; W.fx = fx[k]; W.fy = fy[k]; W.t = t[k];
+        W.active = act_w[k];
         e.walls_.push_back(W);
     }
     py::dict c = d["contacts"];
@@ -200,13 +219,24 @@ void set_state(Engine& e, py::dict d) {
     py::dict s = d["scalars"];
     e.iter_ = s["iter"].cast<int64_t>();
     e.time_ = s["time"].cast<double>();
-    e.servo_on_ = s["servo_on"].cast<bool>();
-    e.servo_wall_ = s["servo_wall"].cast<int>();
-    e.servo_period_ = s["servo_period"].cast<int>();
-    e.servo_iter0_ = s["servo_iter0"].cast<int64_t>();
-    e.servo_force_ = s["servo_force"].cast<double>();
-    e.servo_speed_ = s["servo_speed"].cast<double>();
+    e.servos_.clear();
+    if (s.contains("servos")) {
+        for (py::handle h : s["servos"]) {
+            py::dict sv = py::reinterpret_borrow<py::dict>(h);
+            Servo v;
+            v.wall = sv["wall"].cast<int>(); v.outward = sv["outward"].cast<int>(); v.period = sv["period"].cast<int>();
+            v.iter0 = sv["iter0"].cast<int64_t>(); v.force = sv["force"].cast<double>(); v.speed = sv["speed"].cast<double>();
+            e.servos_.push_back(v);
+        }
+    } else if (s["servo_on"].cast<bool>()) {  // a checkpoint from when only the top wall had a servo
+        Servo v;
+        v.wall = s["servo_wall"].cast<int>(); v.outward = 1; v.period = s["servo_period"].cast<int>();
+        v.iter0 = s["servo_iter0"].cast<int64_t>(); v.force = s["servo_force"].cast<double>();
+        v.speed = s["servo_speed"].cast<double>();
+        e.servos_.push_back(v);
+    }
     e.set_damp_gravity(s["damp_gravity"].cast<bool>());
+    if (s.contains("gravity")) e.set_gravity(s["gravity"].cast<double>());
     e.invalidate();
 }
 
@@ -238,9 +268,16 @@ PYBIND11_MODULE(rollpack_native, m) {
         .def("add_wall", &Engine::add_wall, py::arg("axis"), py::arg("position"))
         .def("set_disk", &Engine::set_disk)
         .def("set_blocked", &Engine::set_blocked)
+        .def("block_disk", &Engine::block_disk, py::arg("id"), py::arg("on"))
         .def("set_wall_velocity", &Engine::set_wall_velocity)
+        .def("set_wall_position", &Engine::set_wall_position, py::arg("wall_id"), py::arg("position"))
+        .def("remove_wall", &Engine::remove_wall, py::arg("wall_id"))
         .def("set_damp_gravity", &Engine::set_damp_gravity)
-        .def("start_servo", &Engine::start_servo)
+        .def("set_gravity", &Engine::set_gravity, py::arg("gravity"))
+        .def_property_readonly("gravity", [](const Engine& e) { return e.dynamics().gravity; })
+        .def("start_servo", &Engine::start_servo, py::arg("wall_id"), py::arg("force"), py::arg("speed"),
+             py::arg("period"), py::arg("outward") = 1)
+        .def("stop_servo", &Engine::stop_servo, py::arg("wall_id"))
         .def("set_threads", &Engine::set_threads)
         .def("run", &Engine::run, py::call_guard<py::gil_scoped_release>())
         .def_property_readonly("iter", &Engine::iter)

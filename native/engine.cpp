@@ -61,6 +61,11 @@ void Engine::set_blocked(int id, bool bx, bool by, bool rot) {
     blocked_[id] = uint8_t((bx ? 1 : 0) | (by ? 2 : 0) | (rot ? 4 : 0));
 }
 
+void Engine::block_disk(int id, bool on) {
+    set_blocked(id, on, on, on);
+    if (on) { Body& b = body_[id]; b.vx = b.vy = b.w = 0.0; }
+}
+
 void Engine::set_wall_velocity(int wall_id, double vx, double vy) {
     const int k = wall_id - n_disks();
     if (k < 0 || k >= n_walls()) throw std::out_of_range("no wall with that id");
@@ -68,16 +73,47 @@ void Engine::set_wall_velocity(int wall_id, double vx, double vy) {
     walls_[k].vy = vy;
 }
 
-void Engine::start_servo(int wall_id, double force, double speed, int period) {
+void Engine::set_wall_position(int wall_id, double position) {
     const int k = wall_id - n_disks();
-    if (k < 0 || k >= n_walls()) throw std::out_of_range("no wall with that id");
+    if (k < 0 || k >= n_walls() || !walls_[k].active) throw std::out_of_range("no wall with that id");
+    walls_[k].pos = position;
+    need_rebuild_ = true;  // a jump, not a motion the skin test follows
+}
+
+void Engine::remove_wall(int wall_id) {
+    const int k = wall_id - n_disks();
+    if (k < 0 || k >= n_walls() || !walls_[k].active) throw std::out_of_range("no wall with that id");
+    stop_servo(wall_id);
+    Wall& W = walls_[k];
+    W.active = false;
+    W.vx = W.vy = W.fx = W.fy = W.t = 0.0;
+    // its contacts end here, history and all; the rebuild below makes no new pairs with it
+    std::size_t out = 0;
+    for (std::size_t p = 0; p < hist_.size(); ++p) {
+        if (hist_[p].j == wall_id) continue;
+        hist_[out] = hist_[p]; force_[out] = force_[p]; geom_[out] = geom_[p];
+        ++out;
+    }
+    hist_.resize(out); force_.resize(out); geom_.resize(out);
+    need_rebuild_ = true;
+}
+
+void Engine::start_servo(int wall_id, double force, double speed, int period, int outward) {
+    const int k = wall_id - n_disks();
+    if (k < 0 || k >= n_walls() || !walls_[k].active) throw std::out_of_range("no wall with that id");
     if (!(force > 0) || !(speed > 0) || period < 1) throw std::invalid_argument("servo needs force, speed > 0, period >= 1");
-    servo_on_ = true;
-    servo_wall_ = wall_id;
-    servo_force_ = force;
-    servo_speed_ = speed;
-    servo_period_ = period;
-    servo_iter0_ = iter_;
+    if (outward != 1 && outward != -1) throw std::invalid_argument("servo outward must be +1 or -1");
+    Servo s;
+    s.wall = wall_id; s.outward = outward; s.period = period; s.iter0 = iter_; s.force = force; s.speed = speed;
+    for (Servo& o : servos_)
+        if (o.wall == wall_id) { o = s; return; }
+    servos_.push_back(s);
+}
+
+bool Engine::stop_servo(int wall_id) {
+    for (std::size_t k = 0; k < servos_.size(); ++k)
+        if (servos_[k].wall == wall_id) { servos_.erase(servos_.begin() + k); return true; }
+    return false;
 }
 
 void Engine::set_threads(int n) {
@@ -160,6 +196,7 @@ void Engine::rebuild() {
                 }
                 for (int w = 0; w < n_walls(); ++w) {
                     const Wall& W = walls_[w];
+                    if (!W.active) continue;
                     const double p = W.axis == 0 ? bi.x : bi.y;
                     if (std::fabs(p - W.pos) < bi.r + skin_) {
                         c.j = n + w;
@@ -468,12 +505,18 @@ void Engine::step(bool record) {
         accumulate();
     }
     integrate();
-    if (servo_on_ && (iter_ - servo_iter0_) % servo_period_ == 0) {
-        Wall& W = walls_[servo_wall_ - n];
-        const double f = W.axis == 0 ? W.fx : W.fy;  // the disks push the top wall up: f > 0
-        const double err = std::max(-1.0, std::min(1.0, (f - servo_force_) / servo_force_));
-        if (W.axis == 0) { W.vx = servo_speed_ * err; W.vy = 0.0; }
-        else { W.vx = 0.0; W.vy = servo_speed_ * err; }
+    for (const Servo& S : servos_) {
+        if ((iter_ - S.iter0) % S.period != 0) continue;
+        Wall& W = walls_[S.wall - n];
+        // P: how hard the disks push the wall outward (> 0 when pressed); negation is exact,
+        // so for outward = +1 this is the force component itself, as before walls had servos
+        const double comp = W.axis == 0 ? W.fx : W.fy;
+        const double f = S.outward > 0 ? comp : -comp;
+        const double err = std::max(-1.0, std::min(1.0, (f - S.force) / S.force));
+        const double v_out = S.speed * err;
+        const double v = S.outward > 0 ? v_out : -v_out;
+        if (W.axis == 0) { W.vx = v; W.vy = 0.0; }
+        else { W.vx = 0.0; W.vy = v; }
     }
     iter_ += 1;
     time_ += dyn_.dt;

@@ -3,7 +3,7 @@
 // One step is the arithmetic of YADE 2023.02a's step for rollpack's setup, as set out in
 // ../shared/yade-disk-step.md: reset forces; visit every candidate pair in (min id, max id)
 // order (geometry, stiffness at creation, law); integrate (leapfrog with Cundall's local
-// damping, gravity damped or spared); move kinematic walls; servo the top wall. Forces are
+// damping, gravity damped or spared); move kinematic walls; run the wall servos. Forces are
 // summed per body in the same (min id, max id) order YADE uses with loopOnSortedInteractions,
 // whatever the thread count, so results do not depend on threads and can match YADE bit for bit.
 // On one thread the pair visit and the sums are one pass (each force goes to its bodies as
@@ -91,6 +91,23 @@ struct Wall {
     double pos = 0;          //!< coordinate on the axis [m]
     double vx = 0, vy = 0;   //!< kinematic velocity [m/s]
     double fx = 0, fy = 0, t = 0;  //!< force and torque from the disks in the last step
+    //! false once removed: it keeps its id (the later walls' ids must not shift) but has no
+    //! candidate pairs and no contacts
+    bool active = true;
+};
+
+//! A servo holding the force the disks push one wall with along its outward normal (the
+//! side the disks are not on): every `period` steps the wall gets the velocity
+//! outward*speed*clip((P - force)/force, -1, 1) along its axis, P = outward * (the wall's
+//! force component on its axis). So it recedes when pushed harder than `force`, advances
+//! when pushed less.
+struct Servo {
+    int wall = -1;         //!< body id of the wall
+    int outward = 1;       //!< +1: the wall's outward normal is +axis (top, right); -1: -axis
+    int period = 10;       //!< steps between velocity updates
+    int64_t iter0 = 0;     //!< the step it started at (updates at iter0, iter0 + period, ...)
+    double force = 0;      //!< target [N]
+    double speed = 0;      //!< largest speed [m/s]
 };
 
 class Engine {
@@ -103,9 +120,18 @@ public:
     int add_wall(int axis, double position);
     void set_disk(int id, double x, double y, double qw, double qz, double vx, double vy, double w);
     void set_blocked(int id, bool x, bool y, bool rot);
+    //! on: every degree of freedom blocked and the velocities zero, so the disk never moves;
+    //! off: free again (at rest)
+    void block_disk(int id, bool on);
     void set_wall_velocity(int wall_id, double vx, double vy);
+    void set_wall_position(int wall_id, double position);
+    void remove_wall(int wall_id);
     void set_damp_gravity(bool on) { dyn_.damp_gravity = on; }
-    void start_servo(int wall_id, double force, double speed, int period);
+    void set_gravity(double g) { dyn_.gravity = g; }
+    //! starts (or replaces) the servo of `wall_id`; outward = +1 or -1 (see Servo)
+    void start_servo(int wall_id, double force, double speed, int period, int outward = 1);
+    //! true if the wall had a servo; its velocity is left as the servo last set it
+    bool stop_servo(int wall_id);
     void set_threads(int n);
 
     // running
@@ -135,10 +161,7 @@ public:
     std::vector<ContactGeometry> geom_;
     int64_t iter_ = 0;
     double time_ = 0.0;
-    bool servo_on_ = false;
-    int servo_wall_ = -1, servo_period_ = 10;
-    int64_t servo_iter0_ = 0;
-    double servo_force_ = 0, servo_speed_ = 0;
+    std::vector<Servo> servos_;  //!< in the order started, at most one per wall
 
     //! After the state above was written from a checkpoint: drop derived data, rebuild on next step.
     void invalidate() { need_rebuild_ = true; }

@@ -25,7 +25,7 @@ def box_sample(run, s) -> dict:
     outside = int(np.count_nonzero((x < 0) | (x > run.width) | (y < walls["bottom"]) | (y > top)))
     run.state["max_outside"] = max(run.state.get("max_outside", 0), outside)
     return dict(step=s.iter, time=s.time, phase=run.state["phase"],
-                volume_fraction=float(np.sum(np.pi * r * r)) / (run.width * height),
+                volume_fraction=snap.volume_fraction(s, run.width * height),
                 coordination_number=snap.coordination_number(s), sigma_v=sv, sigma_h=sh,
                 kinetic_energy=snap.kinetic_energy(s),
                 unbalanced_force=snap.unbalanced_force(s, run.p["gravity"]), top_y=top)

@@ -1,10 +1,14 @@
 """What an engine hands back, and the measures computed from it once for every engine.
 
 A :class:`Snapshot` is the state after the last step: the disks (with the net
-contact force and torque of that step), the walls (position and the force the
-disks exert on them) and, when asked for, every real contact. The protocol
+contact force and torque of that step), the walls (position, velocity and the force
+the disks exert on them) and, when asked for, every real contact. The protocol
 computes volume fraction, coordination number, energies and stresses from
 snapshots only, so both engines are measured by the same code. SI units.
+
+Blocked disks (engine.set_blocked: a rough base, a parked reservoir) are part of the
+boundary, not of the packing: volume fraction, coordination number, kinetic energy and
+unbalanced force are measures of the free disks only (see each function).
 """
 from __future__ import annotations
 
@@ -13,8 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: columns of Snapshot.bodies (arrays, one entry per disk, in id order)
-BODY_COLUMNS = ("id", "x", "y", "radius", "mass", "inertia", "angle", "vx", "vy", "omega", "fx", "fy", "torque")
+#: columns of Snapshot.bodies (arrays, one entry per disk, in id order); ``blocked`` (bool)
+#: is True for a disk that never moves (every degree of freedom blocked, at rest)
+BODY_COLUMNS = ("id", "x", "y", "radius", "mass", "inertia", "angle", "vx", "vy", "omega", "fx", "fy", "torque",
+                "blocked")
 #: columns of Snapshot.contacts (arrays, one entry per real contact)
 CONTACT_COLUMNS = ("id1", "id2", "kind", "wall", "cx", "cy", "nx", "ny", "overlap", "fn", "ft", "theta_r", "mr", "kr")
 
@@ -23,8 +29,10 @@ CONTACT_COLUMNS = ("id1", "id2", "kind", "wall", "cx", "cy", "nx", "ny", "overla
 class Snapshot:
     iter: int
     time: float  #: simulated time [s]
-    bodies: dict  #: BODY_COLUMNS -> arrays [m, kg, kg*m**2, rad, m/s, rad/s, N, N*m]
-    walls: dict  #: name -> dict(position [m], fx [N], fy [N]): force the disks exert on the wall
+    bodies: dict  #: BODY_COLUMNS -> arrays [m, kg, kg*m**2, rad, m/s, rad/s, N, N*m, bool]
+    #: name -> dict(position [m], velocity [m/s] along the wall's axis (+x or +y),
+    #: fx [N], fy [N]: the force the disks exert on the wall)
+    walls: dict
     contacts: dict | None = None  #: CONTACT_COLUMNS -> arrays (None when not asked for)
 
     @property
@@ -36,6 +44,15 @@ class Snapshot:
 
     def wall_positions(self) -> dict:
         return {k: w["position"] for k, w in self.walls.items()}
+
+    def wall_velocities(self) -> dict:
+        return {k: w["velocity"] for k, w in self.walls.items()}
+
+    def free(self) -> np.ndarray | None:
+        """Boolean mask of the disks that are not blocked, or None when none is blocked (so
+        measures of runs without blocked disks stay the very same arithmetic)."""
+        blocked = np.asarray(self.bodies.get("blocked", np.zeros(0, dtype=bool)), dtype=bool)
+        return ~blocked if blocked.any() else None
 
 
 def angle_from_quaternion(qw, qz) -> np.ndarray:
@@ -70,26 +87,49 @@ def contact_columns(id1, id2, is_wall, wall_names: dict, cx, cy, nx, ny, overlap
 
 
 def n_particle_contacts(s: Snapshot) -> int:
-    """Real particle-particle contacts (touching, force >= 0)."""
+    """Real particle-particle contacts (touching, force >= 0), blocked disks' included."""
     return int(np.count_nonzero(s.contacts["kind"] == "particle"))
 
 
+def _blocked_ids(s: Snapshot, free: np.ndarray) -> np.ndarray:
+    return np.asarray(s.bodies["id"])[~free]
+
+
+def volume_fraction(s: Snapshot, area: float) -> float:
+    """Area of the free disks over `area` [m**2] (blocked disks are boundary, not packing)."""
+    free = s.free()
+    r = s.bodies["radius"] if free is None else s.bodies["radius"][free]
+    return float(np.sum(np.pi * r * r)) / area
+
+
 def coordination_number(s: Snapshot) -> float:
-    """Z = 2M/N over all disks, M the particle-particle contacts (rattlers included)."""
-    return 2.0 * n_particle_contacts(s) / max(s.n_disks, 1)
+    """Z = 2M/N over all disks, M the particle-particle contacts (rattlers included).
+    With blocked disks, Z is the mean number of particle contacts of a free disk: N the
+    free disks, a contact between two free disks counts for both, one between a free and
+    a blocked disk for the free one only (as a wall contact would, had it been counted),
+    one between two blocked disks not at all."""
+    free = s.free()
+    if free is None:
+        return 2.0 * n_particle_contacts(s) / max(s.n_disks, 1)
+    part = s.contacts["kind"] == "particle"
+    blocked = _blocked_ids(s, free)
+    ends = sum((~np.isin(s.contacts[k][part], blocked)).astype(int) for k in ("id1", "id2"))
+    return float(np.sum(ends)) / max(int(np.count_nonzero(free)), 1)
 
 
 def kinetic_energy(s: Snapshot) -> float:
-    """Translational plus rotational kinetic energy of the disks [J]."""
-    b = s.bodies
+    """Translational plus rotational kinetic energy of the free disks [J]."""
+    b, free = s.bodies, s.free()
+    if free is not None:
+        b = {k: np.asarray(b[k])[free] for k in ("mass", "vx", "vy", "inertia", "omega")}
     return float(np.sum(0.5 * b["mass"] * (b["vx"] ** 2 + b["vy"] ** 2) + 0.5 * b["inertia"] * b["omega"] ** 2))
 
 
 def motion_energy(s: Snapshot) -> float:
     """Kinetic energy [J] that says whether the packing still moves: translation of every
-    disk plus rotation of the disks that touch another disk. A disk with no particle
-    contact spins freely (no torque, so local damping never stops it); its spin says
-    nothing about the packing and is left out."""
+    free disk plus rotation of the free disks that touch another disk. A disk with no
+    particle contact spins freely (no torque, so local damping never stops it); its spin
+    says nothing about the packing and is left out. (Blocked disks are at rest.)"""
     b, c = s.bodies, s.contacts
     part = c["kind"] == "particle"
     touching = np.zeros(s.n_disks, dtype=bool)
@@ -98,16 +138,27 @@ def motion_energy(s: Snapshot) -> float:
         touching[[index[int(i)] for i in ids]] = True
     trans = 0.5 * b["mass"] * (b["vx"] ** 2 + b["vy"] ** 2)
     rot = np.where(touching, 0.5 * b["inertia"] * b["omega"] ** 2, 0.0)
+    free = s.free()
+    if free is not None:
+        trans, rot = trans[free], rot[free]
     return float(np.sum(trans) + np.sum(rot))
 
 
 def unbalanced_force(s: Snapshot, gravity: float) -> float:
-    """Mean |net force| on a disk (contacts plus gravity) over the mean |contact force|:
-    0 at static equilibrium, about 1 or more in free motion; NaN (undefined, written as an
-    empty CSV field) while no contact carries force."""
+    """Mean |net force| on a free disk (contacts plus gravity [m/s**2]) over the mean
+    |contact force| of the contacts a free disk takes part in: 0 at static equilibrium,
+    about 1 or more in free motion; NaN (undefined, written as an empty CSV field) while
+    no such contact carries force. A blocked disk's net force is whatever holds it and
+    says nothing of equilibrium."""
     b, c = s.bodies, s.contacts
     net = np.hypot(b["fx"], b["fy"] - b["mass"] * gravity)
     f = np.hypot(c["fn"], c["ft"])
+    free = s.free()
+    if free is not None:
+        net = net[free]
+        blocked = _blocked_ids(s, free)
+        b1, b2 = np.isin(c["id1"], blocked), np.isin(c["id2"], blocked)
+        f = f[~np.where(c["kind"] == "wall", b1 | b2, b1 & b2)]
     mean_f = float(np.mean(f)) if len(f) else 0.0
     return float(np.mean(net)) / mean_f if mean_f > 0 else float("nan")
 

@@ -8,8 +8,9 @@ list (negative: that fraction of the smallest radius), ``threads`` (OpenMP threa
 ``native_rotation``: ``quaternion`` (YADE's arithmetic for orientations and theta_r, bit for
 bit) or ``angle`` (the same leapfrog on the angle itself, theta += omega*dt, and theta_r as a
 difference of angles: the same discretisation with other roundoff, cheaper).
-Checkpoints are ``.native.npz`` files: every body, wall and contact history, the servo,
-and the law's and the dynamics' records, which loading checks.
+Checkpoints are ``.native.npz`` files: every body (blocked or not), wall (removed ones
+too, so ids stay put) and contact history, the servos, gravity, and the law's and the
+dynamics' records, which loading checks.
 """
 from __future__ import annotations
 
@@ -29,6 +30,10 @@ from . import EngineUnavailable
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 BUILD = os.path.join(ROOT, "native", "build")
 WALL_AXES = {"bottom": 1, "left": 0, "right": 0, "top": 1}
+#: the sign of each wall's outward normal (the side away from the disks) along its axis
+WALL_OUTWARD = {"bottom": -1, "left": -1, "right": 1, "top": 1}
+#: the native engine's blocked-degrees-of-freedom bits of a disk that never moves (x, y, rotation)
+ALL_BLOCKED = 7
 
 
 def module():
@@ -102,13 +107,43 @@ class NativeEngine:
         self._e.add_disks(np.asarray(x, float), np.asarray(y, float), r, mass, inertia)
 
     def add_wall(self, name: str, position: float) -> None:
+        if name in self.walls:
+            raise ValueError(f"there is a {name} wall already")
         self.walls[name] = self._e.add_wall(WALL_AXES[name], float(position))
 
     def start(self) -> None:
         pass
 
+    # -- walls, gravity, blocked disks (the seam's controls, rollpack.engines) --------
+
+    def start_servo(self, wall: str, force: float, speed: float, period: int = 10) -> None:
+        self._e.start_servo(self.walls[wall], float(force), float(speed), int(period), WALL_OUTWARD[wall])
+
     def start_top_servo(self, force: float, speed: float, period: int = 10) -> None:
-        self._e.start_servo(self.walls["top"], float(force), float(speed), int(period))
+        self.start_servo("top", force, speed, period)
+
+    def stop_servo(self, wall: str) -> None:
+        self._e.stop_servo(self.walls[wall])
+        self._e.set_wall_velocity(self.walls[wall], 0.0, 0.0)
+
+    def set_wall_velocity(self, wall: str, velocity: float) -> None:
+        wid = self.walls[wall]
+        self._e.stop_servo(wid)
+        v = float(velocity)
+        self._e.set_wall_velocity(wid, *((v, 0.0) if WALL_AXES[wall] == 0 else (0.0, v)))
+
+    def move_wall(self, wall: str, position: float) -> None:
+        self._e.set_wall_position(self.walls[wall], float(position))
+
+    def remove_wall(self, wall: str) -> None:
+        self._e.remove_wall(self.walls.pop(wall))
+
+    def set_blocked(self, ids, blocked: bool = True) -> None:
+        for i in np.atleast_1d(np.asarray(ids, dtype=int)).tolist():
+            self._e.block_disk(int(i), bool(blocked))
+
+    def set_gravity(self, gravity: float) -> None:
+        self._e.set_gravity(float(gravity))
 
     def set_damp_gravity(self, on: bool) -> None:
         self._e.set_damp_gravity(bool(on))
@@ -153,10 +188,13 @@ class NativeEngine:
         n = len(b["x"])
         bodies = dict(id=np.arange(n), x=b["x"], y=b["y"], radius=b["radius"], mass=b["mass"],
                       inertia=b["inertia"], angle=angle_from_quaternion(b["qw"], b["qz"]),
-                      vx=b["vx"], vy=b["vy"], omega=b["omega"], fx=b["fx"], fy=b["fy"], torque=b["torque"])
+                      vx=b["vx"], vy=b["vy"], omega=b["omega"], fx=b["fx"], fy=b["fy"], torque=b["torque"],
+                      blocked=np.asarray(b["blocked"]) == ALL_BLOCKED)
         w = self._e.walls()
-        walls = {name: dict(position=float(w["position"][wid - n]), fx=float(w["fx"][wid - n]),
-                            fy=float(w["fy"][wid - n])) for name, wid in self.walls.items()}
+        walls = {name: dict(position=float(w["position"][wid - n]),
+                            velocity=float(w["vx" if WALL_AXES[name] == 0 else "vy"][wid - n]),
+                            fx=float(w["fx"][wid - n]), fy=float(w["fy"][wid - n]))
+                 for name, wid in self.walls.items()}
         cols = None
         if contacts:
             c = self._e.contacts()

@@ -15,10 +15,15 @@ the same whatever `steps` is:
   that motion, no rotation;
 * contacts are the overlapping pairs (numpy, from the positions): fn = kn*overlap,
   ft = 0, theta_r = 0, kr = model.kr(r1, r2); wall contacts likewise, no kr;
-* once the servo runs, the top wall's force relaxes toward the servo's force and the
-  wall toward the packing's top less force/kn; the bottom wall carries the weight of
-  the disks plus the top wall's force, the side walls ``K0``*sigma*height with
-  sigma = (top force + weight/2)/width.
+* once a wall's servo runs, its force relaxes toward the servo's force and the wall
+  toward the packing's extreme on its side, moved in by force/kn; a wall without servo
+  reports the caricature's force: the bottom wall carries the weight of the disks plus
+  the top wall's force, the side walls ``K0``*sigma*height with
+  sigma = (top force + weight/2)/width;
+* a wall at a fixed velocity moves by velocity*time; a moved wall jumps; a removed wall
+  is gone (the caricature's disks do not fall out past it: they go to their targets);
+* blocked disks stay where they are (their target is their position) and report no
+  velocity or force; gravity only scales the forces reported.
 
 Everything is O(n**2): meant for tens to hundreds of disks. Checkpoints are
 ``.standin.json`` files holding the whole state (floats round-trip exactly) and the
@@ -39,6 +44,9 @@ TAU = 3e-3  #: relaxation time [s] of every motion
 EPS = 1e-3  #: target overlap as a fraction of the radii sum (or of the radius, at walls)
 K0 = 0.5  #: side-wall stress over vertical stress
 WALL_NORMALS = {"bottom": (0.0, 1.0), "left": (1.0, 0.0), "right": (-1.0, 0.0), "top": (0.0, -1.0)}
+WALL_AXES = {"bottom": 1, "left": 0, "right": 0, "top": 1}
+#: the sign of each wall's outward normal (the side away from the disks) along its axis
+WALL_OUTWARD = {"bottom": -1, "left": -1, "right": 1, "top": 1}
 
 
 class StandInEngine:
@@ -49,21 +57,33 @@ class StandInEngine:
     def __init__(self, model, dynamics):
         self.model, self.dynamics = model, dynamics
         self.damp_gravity = dynamics.damp_gravity
+        self.gravity = dynamics.gravity  #: [m/s^2], along -y
         self.walls: dict[str, int] = {}  #: name -> body id (after the disks)
         self.wall_pos: dict[str, float] = {}
-        self.servo = None  #: dict(force, speed, period) once started
-        self.top_force = 0.0
+        self.wall_vel: dict[str, float] = {}  #: name -> fixed velocity [m/s] along its axis
+        self.servos: dict[str, dict] = {}  #: name -> dict(force [N], speed [m/s], period, current [N])
+        self._next_wall = 0  #: walls added so far (ids never reused)
         self._iter, self._time = 0, 0.0
         self.x = self.y = self.r = self.tx = self.ty = np.zeros(0)
+        self.blocked = np.zeros(0, dtype=bool)
+
+    @property
+    def top_force(self) -> float:
+        """The force [N] on the top wall: its servo's, or zero."""
+        return self.servos["top"]["current"] if "top" in self.servos else 0.0
 
     # -- building ---------------------------------------------------------------
 
     def add_disks(self, x, y, r) -> None:
         self.x, self.y, self.r = (np.array(a, dtype=float) for a in (x, y, r))
+        self.blocked = np.zeros(len(self.r), dtype=bool)
         self._lay(float(np.max(self.x + self.r)))
 
     def add_wall(self, name: str, position: float) -> None:
-        self.walls[name] = len(self.r) + len(self.walls)
+        if name in self.walls:
+            raise ValueError(f"there is a {name} wall already")
+        self.walls[name] = len(self.r) + self._next_wall
+        self._next_wall += 1
         self.wall_pos[name] = float(position)
 
     def start(self) -> None:
@@ -92,12 +112,60 @@ class StandInEngine:
             self.tx[j], self.ty[j] = xj, yj
             cursor = xj
             laid.append(j)
+        # a blocked disk's target is where it is
+        self.tx[self.blocked], self.ty[self.blocked] = self.x[self.blocked], self.y[self.blocked]
+
+    # -- walls, gravity, blocked disks (the seam's controls, rollpack.engines) --------
+
+    def start_servo(self, wall: str, force: float, speed: float, period: int = 10) -> None:
+        if wall not in self.walls:
+            raise KeyError(f"no {wall} wall")
+        self.wall_vel.pop(wall, None)
+        current = self.servos[wall]["current"] if wall in self.servos else 0.0
+        self.servos[wall] = dict(force=float(force), speed=float(speed), period=int(period), current=current)
 
     def start_top_servo(self, force: float, speed: float, period: int = 10) -> None:
-        self.servo = dict(force=float(force), speed=float(speed), period=int(period))
+        self.start_servo("top", force, speed, period)
+
+    def stop_servo(self, wall: str) -> None:
+        self.servos.pop(wall, None)
+        self.wall_vel.pop(wall, None)
+
+    def set_wall_velocity(self, wall: str, velocity: float) -> None:
+        self.servos.pop(wall, None)
+        self.wall_vel[wall] = float(velocity)
+
+    def move_wall(self, wall: str, position: float) -> None:
+        self.wall_pos[wall] = float(position)
+
+    def remove_wall(self, wall: str) -> None:
+        for d in (self.walls, self.wall_pos, self.wall_vel, self.servos):
+            d.pop(wall, None)
+
+    def set_blocked(self, ids, blocked: bool = True) -> None:
+        ids = np.atleast_1d(np.asarray(ids, dtype=int))
+        self.blocked[ids] = bool(blocked)
+        if blocked:
+            self.tx[ids], self.ty[ids] = self.x[ids], self.y[ids]
+        else:
+            self._lay(self.wall_pos.get("right", float(np.max(self.x + self.r))))
+
+    def set_gravity(self, gravity: float) -> None:
+        self.gravity = float(gravity)
 
     def set_damp_gravity(self, on: bool) -> None:
         self.damp_gravity = bool(on)
+
+    def _servo_goal(self, wall: str, force: float) -> float:
+        """Where the servo's wall settles: the packing's extreme on its side, moved in by force/kn."""
+        kn = self.model.normal.kn
+        if wall == "top":
+            return float(np.max(self.ty + self.r)) - force / kn
+        if wall == "bottom":
+            return float(np.min(self.ty - self.r)) + force / kn
+        if wall == "left":
+            return float(np.min(self.tx - self.r)) + force / kn
+        return float(np.max(self.tx + self.r)) - force / kn
 
     # -- running ----------------------------------------------------------------
 
@@ -106,11 +174,13 @@ class StandInEngine:
         decay = math.exp(-dt / TAU)
         self.x = self.tx + (self.x - self.tx) * decay
         self.y = self.ty + (self.y - self.ty) * decay
-        if self.servo is not None and "top" in self.walls:
-            f = self.servo["force"]
-            self.top_force = f + (self.top_force - f) * decay
-            goal = float(np.max(self.ty + self.r)) - f / self.model.normal.kn
-            self.wall_pos["top"] = goal + (self.wall_pos["top"] - goal) * decay
+        for wall, sv in self.servos.items():
+            f = sv["force"]
+            sv["current"] = f + (sv["current"] - f) * decay
+            goal = self._servo_goal(wall, f)
+            self.wall_pos[wall] = goal + (self.wall_pos[wall] - goal) * decay
+        for wall, v in self.wall_vel.items():
+            self.wall_pos[wall] = self.wall_pos[wall] + v * dt
         self._iter += int(steps)
         self._time += dt
 
@@ -128,13 +198,17 @@ class StandInEngine:
     # -- reading ----------------------------------------------------------------
 
     def _wall_forces(self, mass) -> dict:
-        weight = float(np.sum(mass)) * self.dynamics.gravity
+        weight = float(np.sum(mass[~self.blocked])) * self.gravity
         top = self.wall_pos.get("top", float(np.max(self.y + self.r)))
         height = top - self.wall_pos.get("bottom", 0.0)
         width = self.wall_pos.get("right", 1.0) - self.wall_pos.get("left", 0.0)
         side = K0 * (self.top_force + 0.5 * weight) / width * height
         f = dict(bottom=(0.0, -(weight + self.top_force)), left=(-side, 0.0), right=(side, 0.0),
                  top=(0.0, self.top_force))
+        for wall, sv in self.servos.items():
+            if wall != "top":  # the top wall's is in f already
+                along = sv["current"] if WALL_OUTWARD[wall] > 0 else -sv["current"]
+                f[wall] = (along, 0.0) if WALL_AXES[wall] == 0 else (0.0, along)
         return {k: f[k] for k in self.walls}
 
     def _contacts(self) -> dict:
@@ -167,10 +241,11 @@ class StandInEngine:
                       inertia=0.5 * mass * r * r, angle=np.zeros(len(r)),
                       vx=rate * (self.x - self.tx), vy=rate * (self.y - self.ty), omega=np.zeros(len(r)),
                       fx=mass * rate * rate * (self.x - self.tx),
-                      fy=mass * rate * rate * (self.y - self.ty) + mass * self.dynamics.gravity,
-                      torque=np.zeros(len(r)))
+                      fy=mass * rate * rate * (self.y - self.ty) + mass * self.gravity,
+                      torque=np.zeros(len(r)), blocked=self.blocked.copy())
         forces = self._wall_forces(mass)
-        walls = {k: dict(position=self.wall_pos[k], fx=forces[k][0], fy=forces[k][1]) for k in self.walls}
+        walls = {k: dict(position=self.wall_pos[k], velocity=self.wall_vel.get(k, 0.0), fx=forces[k][0],
+                         fy=forces[k][1]) for k in self.walls}
         return Snapshot(self._iter, self._time, bodies, walls, self._contacts() if contacts else None)
 
     # -- saving -----------------------------------------------------------------
@@ -182,8 +257,9 @@ class StandInEngine:
     def save(self, path: str) -> None:
         state = dict(engine=self.name, version=self.version, law=self.model.record(),
                      dynamics=self._dynamics_record(self.dynamics), iter=self._iter, time=self._time,
-                     damp_gravity=self.damp_gravity, walls=self.walls, wall_pos=self.wall_pos,
-                     servo=self.servo, top_force=self.top_force,
+                     damp_gravity=self.damp_gravity, gravity=self.gravity, walls=self.walls,
+                     wall_pos=self.wall_pos, wall_vel=self.wall_vel, servos=self.servos, next_wall=self._next_wall,
+                     blocked=self.blocked.tolist(),
                      **{k: getattr(self, k).tolist() for k in ("x", "y", "r", "tx", "ty")})
         atomic_write_bytes(path, json.dumps(state, sort_keys=True).encode(), fault_point="scene")
 
@@ -205,5 +281,12 @@ class StandInEngine:
         eng._iter, eng._time, eng.damp_gravity = int(st["iter"]), float(st["time"]), bool(st["damp_gravity"])
         eng.walls = {k: int(v) for k, v in st["walls"].items()}
         eng.wall_pos = {k: float(v) for k, v in st["wall_pos"].items()}
-        eng.servo, eng.top_force = st["servo"], float(st["top_force"])
+        if "servos" in st:
+            eng.servos = st["servos"]
+        elif st.get("servo") is not None:  # a checkpoint from when only the top wall had a servo
+            eng.servos = {"top": dict(st["servo"], current=float(st["top_force"]))}
+        eng.wall_vel = {k: float(v) for k, v in st.get("wall_vel", {}).items()}
+        eng.gravity = float(st.get("gravity", dynamics.gravity))
+        eng._next_wall = int(st.get("next_wall", len(eng.walls)))
+        eng.blocked = np.array(st.get("blocked", [False] * len(eng.r)), dtype=bool)
         return eng

@@ -7,7 +7,10 @@ that writes the exact kr into every new contact). Options: ``verlet_dist`` of th
 ``none`` are not the study's law, only the benchmarks' references) and ``sorted_loop``
 (visit contacts in (min id, max id) order: the same physics, summed in the native engine's
 order, for bit-for-bit comparisons). Checkpoints are YADE's own ``.yade.gz`` scenes, with the
-law's record and the wall names in ``O.tags``.
+law's record, the wall names and the servos in ``O.tags``; everything else the seam controls
+lives in YADE's own state, which the scene carries: wall velocities (``state.vel`` of the
+kinematic wall bodies), blocked disks (``blockedDOFs``), gravity (NewtonIntegrator.gravity),
+removed walls (erased bodies). Each servo is a PyRunner labelled ``<wall>Servo``.
 """
 from __future__ import annotations
 
@@ -23,8 +26,12 @@ from ..model import check_record
 from ..snapshot import Snapshot, angle_from_quaternion, contact_columns
 
 WALL_AXES = {"bottom": 1, "left": 0, "right": 0, "top": 1}
+#: the sign of each wall's outward normal (the side away from the disks) along its axis
+WALL_OUTWARD = {"bottom": -1, "left": -1, "right": 1, "top": 1}
+#: a disk that never moves: every degree of freedom blocked (free disks: "zXY", the plane's)
+ALL_BLOCKED, FREE = "xyzXYZ", "zXY"
 
-#: the engine whose top-wall servo is running (PyRunner commands are strings)
+#: the engine whose wall servos are running (PyRunner commands are strings)
 SERVO = None
 
 
@@ -54,7 +61,12 @@ class YadeEngine:
         self.disk_ids = np.asarray(ids)
 
     def add_wall(self, name: str, position: float) -> None:
+        if name in self.walls:
+            raise ValueError(f"there is a {name} wall already")
         self.walls[name] = self.law.add_wall(position, WALL_AXES[name])
+        self._tag_walls()
+
+    def _tag_walls(self) -> None:
         self.O.tags["rollpack_walls"] = ",".join(f"{k}:{v}" for k, v in self.walls.items())
 
     def start(self) -> None:
@@ -66,22 +78,87 @@ class YadeEngine:
         self.newton.dampGravity = bool(d.damp_gravity)
         self.O.tags["rollpack_law"] = json.dumps(self.model.record(), sort_keys=True)
 
-    # -- top wall ---------------------------------------------------------------
+    # -- walls, gravity, blocked disks (the seam's controls, rollpack.engines) --------
 
-    def start_top_servo(self, force: float, speed: float, period: int = 10) -> None:
+    def _servos(self) -> dict:
+        """wall name -> [force N, speed m/s, period], from O.tags (so the scene carries them)."""
+        return json.loads(self.O.tags["rollpack_servos"]) if "rollpack_servos" in self.O.tags.keys() else {}
+
+    @staticmethod
+    def _servo_label(wall: str) -> str:
+        return f"{wall}Servo"
+
+    def start_servo(self, wall: str, force: float, speed: float, period: int = 10) -> None:
         global SERVO
-        self.O.tags["rollpack_servo"] = f"{force!r},{speed!r},{int(period)}"
+        if wall not in self.walls:
+            raise KeyError(f"no {wall} wall")
+        self._drop_servo(wall)
+        servos = self._servos()
+        servos[wall] = [float(force), float(speed), int(period)]
+        self.O.tags["rollpack_servos"] = json.dumps(servos)
         SERVO = self
         self.O.engines = self.O.engines + [self.yade.PyRunner(
-            command="__import__('rollpack.engines.yade').engines.yade.SERVO.servo_step()", iterPeriod=int(period),
-            initRun=True, label="topServo")]
+            command=f"__import__('rollpack.engines.yade').engines.yade.SERVO.servo_step({wall!r})",
+            iterPeriod=int(period), initRun=True, label=self._servo_label(wall))]
 
-    def servo_step(self) -> None:
-        force, speed, _ = (float(v) for v in self.O.tags["rollpack_servo"].split(","))
-        wid = self.walls["top"]
-        f = float(self.O.forces.f(wid)[1])  # particles push the top wall up: f > 0
+    def start_top_servo(self, force: float, speed: float, period: int = 10) -> None:
+        self.start_servo("top", force, speed, period)
+
+    def servo_step(self, wall: str = "top") -> None:
+        force, speed, _ = self._servos()[wall]
+        wid, axis, out = self.walls[wall], WALL_AXES[wall], WALL_OUTWARD[wall]
+        comp = float(self.O.forces.f(wid)[axis])
+        f = comp if out > 0 else -comp  # how hard the disks push the wall outward
         err = max(-1.0, min(1.0, (f - force) / force))
-        self.O.bodies[wid].state.vel = (0.0, speed * err, 0.0)
+        v_out = speed * err
+        v = v_out if out > 0 else -v_out
+        self.O.bodies[wid].state.vel = (v, 0.0, 0.0) if axis == 0 else (0.0, v, 0.0)
+
+    def _drop_servo(self, wall: str) -> None:
+        servos = self._servos()
+        if wall in servos:
+            del servos[wall]
+            self.O.tags["rollpack_servos"] = json.dumps(servos)
+            label = self._servo_label(wall)
+            self.O.engines = [e for e in self.O.engines if getattr(e, "label", "") != label]
+
+    def stop_servo(self, wall: str) -> None:
+        self._drop_servo(wall)
+        self.O.bodies[self.walls[wall]].state.vel = (0.0, 0.0, 0.0)
+
+    def set_wall_velocity(self, wall: str, velocity: float) -> None:
+        self._drop_servo(wall)
+        v = float(velocity)
+        self.O.bodies[self.walls[wall]].state.vel = (v, 0.0, 0.0) if WALL_AXES[wall] == 0 else (0.0, v, 0.0)
+
+    def move_wall(self, wall: str, position: float) -> None:
+        s = self.O.bodies[self.walls[wall]].state
+        pos = [float(s.pos[0]), float(s.pos[1]), float(s.pos[2])]
+        pos[WALL_AXES[wall]] = float(position)
+        s.pos = tuple(pos)
+        self.collider.doSort = True  # a jump: make the collider look at every bound again
+
+    def remove_wall(self, wall: str) -> None:
+        self._drop_servo(wall)
+        wid = self.walls.pop(wall)
+        self.O.bodies.erase(wid)  # and every interaction with it
+        self.law.wall_ids.discard(wid)
+        self._tag_walls()
+
+    def set_blocked(self, ids, blocked: bool = True) -> None:
+        for i in np.atleast_1d(np.asarray(ids, dtype=int)).tolist():
+            s = self.O.bodies[int(self.disk_ids[i])].state
+            s.blockedDOFs = ALL_BLOCKED if blocked else FREE
+            if blocked:
+                s.vel = (0.0, 0.0, 0.0)
+                s.angVel = (0.0, 0.0, 0.0)
+
+    def set_gravity(self, gravity: float) -> None:
+        self.newton.gravity = (0.0, -float(gravity), 0.0)
+
+    @property
+    def collider(self):
+        return next(e for e in self.O.engines if isinstance(e, self.yade.InsertionSortCollider))
 
     def set_damp_gravity(self, on: bool) -> None:
         self.newton.dampGravity = bool(on)
@@ -143,9 +220,11 @@ class YadeEngine:
 
     def snapshot(self, contacts: bool = True) -> Snapshot:
         O = self.O
-        rows = []
+        rows, blocked = [], []
         for bid in self.disk_ids.tolist():
             s = O.bodies[bid].state
+            dofs = s.blockedDOFs
+            blocked.append("x" in dofs and "y" in dofs and "Z" in dofs)
             p, v, q = s.pos, s.vel, s.ori
             f, t = O.forces.f(bid), O.forces.t(bid)
             rows.append((bid, float(p[0]), float(p[1]), self.law.radius[bid], float(s.mass), float(s.inertia[2]),
@@ -154,11 +233,11 @@ class YadeEngine:
         a = np.array(rows, dtype=float).reshape(-1, 14)
         bodies = dict(id=a[:, 0].astype(int), x=a[:, 1], y=a[:, 2], radius=a[:, 3], mass=a[:, 4], inertia=a[:, 5],
                       angle=angle_from_quaternion(a[:, 6], a[:, 7]), vx=a[:, 8], vy=a[:, 9], omega=a[:, 10],
-                      fx=a[:, 11], fy=a[:, 12], torque=a[:, 13])
+                      fx=a[:, 11], fy=a[:, 12], torque=a[:, 13], blocked=np.array(blocked, dtype=bool))
         walls = {}
         for name, wid in self.walls.items():
-            f = O.forces.f(wid)
-            walls[name] = dict(position=float(O.bodies[wid].state.pos[WALL_AXES[name]]), fx=float(f[0]),
+            f, st, ax = O.forces.f(wid), O.bodies[wid].state, WALL_AXES[name]
+            walls[name] = dict(position=float(st.pos[ax]), velocity=float(st.vel[ax]), fx=float(f[0]),
                                fy=float(f[1]))
         cols = None
         if contacts:
@@ -196,7 +275,12 @@ class YadeEngine:
         eng.law.rebind()
         eng.walls = {k: int(v) for k, v in (kv.split(":") for kv in eng.O.tags["rollpack_walls"].split(","))}
         eng.disk_ids = np.asarray(sorted(eng.law.radius))
-        if "rollpack_servo" in eng.O.tags.keys():
+        tags = eng.O.tags.keys()
+        if "rollpack_servo" in tags and "rollpack_servos" not in tags:
+            # a scene from when only the top wall had a servo (its PyRunner calls servo_step())
+            force, speed, period = eng.O.tags["rollpack_servo"].split(",")
+            eng.O.tags["rollpack_servos"] = json.dumps({"top": [float(force), float(speed), int(period)]})
+        if eng._servos():
             global SERVO
             SERVO = eng
         return eng
