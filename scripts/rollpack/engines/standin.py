@@ -156,6 +156,12 @@ class StandInEngine:
     def set_damp_gravity(self, on: bool) -> None:
         self.damp_gravity = bool(on)
 
+    def _wall_velocity(self, wall: str) -> float:
+        """[m/s] along the wall's axis: its fixed velocity, or its servo's relaxation rate."""
+        if wall in self.servos:
+            return (self._servo_goal(wall, self.servos[wall]["force"]) - self.wall_pos[wall]) / TAU
+        return self.wall_vel.get(wall, 0.0)
+
     def _servo_goal(self, wall: str, force: float) -> float:
         """Where the servo's wall settles: the packing's extreme on its side, moved in by force/kn."""
         kn = self.model.normal.kn
@@ -243,8 +249,11 @@ class StandInEngine:
                       fx=mass * rate * rate * (self.x - self.tx),
                       fy=mass * rate * rate * (self.y - self.ty) + mass * self.gravity,
                       torque=np.zeros(len(r)), blocked=self.blocked.copy())
+        if self.blocked.any():  # held in place: no motion, no force to report
+            for k in ("fx", "fy"):
+                bodies[k] = np.where(self.blocked, 0.0, bodies[k])
         forces = self._wall_forces(mass)
-        walls = {k: dict(position=self.wall_pos[k], velocity=self.wall_vel.get(k, 0.0), fx=forces[k][0],
+        walls = {k: dict(position=self.wall_pos[k], velocity=self._wall_velocity(k), fx=forces[k][0],
                          fy=forces[k][1]) for k in self.walls}
         return Snapshot(self._iter, self._time, bodies, walls, self._contacts() if contacts else None)
 

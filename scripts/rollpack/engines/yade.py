@@ -136,7 +136,12 @@ class YadeEngine:
         pos = [float(s.pos[0]), float(s.pos[1]), float(s.pos[2])]
         pos[WALL_AXES[wall]] = float(position)
         s.pos = tuple(pos)
-        self.collider.doSort = True  # a jump: make the collider look at every bound again
+        # a jump, which the collider's motion-based schedule does not see: refresh the bounds
+        # now, and make the next step's collider run (it runs when the fastest body has
+        # swept its bound, which NewtonIntegrator.maxVelocitySq >= 1 says; Newton resets it
+        # in that step)
+        self.collider.boundDispatcher()
+        self.newton.maxVelocitySq = 1.0
 
     def remove_wall(self, wall: str) -> None:
         self._drop_servo(wall)
