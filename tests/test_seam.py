@@ -115,16 +115,34 @@ def test_two_servos_at_once_hold_two_forces(setup):
     assert pushed(s, "bottom") == pytest.approx(3.0, rel=1e-3)
 
 
-def test_start_top_servo_is_start_servo_on_the_top_wall():
-    runs = []
-    for how in ("top", "general"):
-        e, _ = column("native", "top", 2e-6)
-        (e.start_top_servo if how == "top" else lambda *a: e.start_servo("top", *a))(2.0, 0.002)
-        e.run(5000)
-        runs.append(e._e.get_state())
-    for part in ("bodies", "walls"):
-        for k in runs[0][part]:
-            assert np.array_equal(runs[0][part][k], runs[1][part][k]), (part, k)
+@pytest.mark.parametrize("wall", ["bottom", "left", "right", "top"])
+@pytest.mark.parametrize("setup", MECHANICS)
+def test_the_servo_sets_the_documented_velocity_every_period_steps_bit_for_bit(setup, wall):
+    """velocity = outward * speed * clip((P - force)/force, -1, 1), P the outward push of the
+    step just done, set in the step the servo starts and every `period` steps after; the top
+    wall through start_top_servo (the packing study's call) too."""
+    force, speed, period = 2.0, 0.002, 7
+    e, _ = column(setup, wall, -1e-7)  # pressed in at the start: the servo first backs off
+    _, sign = OUTWARD[wall]
+    if wall == "top":
+        e.start_top_servo(force, speed, period)
+    else:
+        e.start_servo(wall, force, speed, period)
+    updates, v_prev = 0, 0.0
+    for k in range(3 * period + 1):
+        e.run(1)
+        s = e.snapshot(contacts=False)
+        v = s.walls[wall]["velocity"]
+        if k % period == 0:
+            p = pushed(s, wall)
+            assert v == sign * (speed * max(-1.0, min(1.0, (p - force) / force))), k
+            updates += 1
+            if k == 0:  # pressed harder than the target: outward at full speed
+                assert sign * v == pytest.approx(speed, rel=1e-6)
+        else:
+            assert v == v_prev, k
+        v_prev = v
+    assert updates == 4
 
 
 @pytest.mark.parametrize("setup", ALL)
@@ -380,7 +398,7 @@ def test_native_matches_yade_bit_for_bit_with_a_side_wall_servo_and_the_rest():
             assert np.array_equal(a[k], b[k]), f"{k} differs after {twins[0].iter} steps"
         assert sa.walls == sb.walls, f"walls differ after {twins[0].iter} steps"
         assert np.array_equal(sa.bodies["blocked"], sb.bodies["blocked"])
-    assert servo_moved and twins[0].iter == 30100
+    assert servo_moved and twins[0].iter == 30000
     # the servo did work: the right wall was pushed and moved
     assert sa.walls["right"]["position"] != 0.009 and pushed(sa, "right") > 0
     assert pushed(sa, "left") > 0
