@@ -352,6 +352,7 @@ def test_yade_checkpoint_carries_servos_velocities_blocked_disks_gravity(tmp_pat
     e.set_wall_velocity("right", 0.01)
     e.set_blocked([0])
     e.set_gravity(2.0)
+    e.remove_wall("left")
     e.run(500)
     path = str(tmp_path / "scene.yade.gz")
     e.save(path)
@@ -362,7 +363,7 @@ def test_yade_checkpoint_carries_servos_velocities_blocked_disks_gravity(tmp_pat
     assert back.newton.gravity[1] == -2.0
     back.run(300)
     got = back.snapshot(contacts=False)
-    assert got.walls == want.walls and got.walls["right"]["velocity"] == 0.01
+    assert got.walls == want.walls and got.walls["right"]["velocity"] == 0.01 and "left" not in got.walls
     for k in ("x", "y", "vx", "vy", "blocked"):
         assert np.array_equal(got.bodies[k], want.bodies[k]), k
     assert pushed(got, "bottom") > 0 and got.bodies["vy"][1] < 0

@@ -4,12 +4,36 @@ An engine is built from the run's :class:`~rollpack.model.ContactModel` and
 :class:`~rollpack.model.Dynamics` plus engine-only options, and offers only:
 
 * ``add_disks(x, y, r)`` (once), ``add_wall(name, position)`` (bottom, left, right, top;
-  after the disks), ``start()``;
-* ``start_top_servo(force, speed, period=10)``: every `period` steps the top wall gets
-  the velocity speed*clip((F - force)/force, -1, 1), F the force the disks push it with;
+  after the disks; position [m] on its axis: y for bottom and top, x for left and right;
+  one wall of a name at a time), ``start()``;
+* ``start_servo(wall, force, speed, period=10)``: every `period` steps (from the first step
+  after the call) the wall gets the velocity [m/s] outward*speed*clip((P - force)/force, -1, 1)
+  along its axis, P [N] the force the disks push it with along its outward normal (the
+  side away from the disks: bottom -y, left -x, right +x, top +y) and outward that normal's
+  sign: it moves in while pushed less than `force` [N], out while pushed more, never faster
+  than `speed` [m/s]. The caller passes force = stress [N/m] times the wall's current span
+  [m] (the box's width for bottom and top, its height for left and right: a force per unit
+  depth). Any number of walls at once, one servo each (a new call replaces it);
+  ``start_top_servo(force, speed, period=10)`` is ``start_servo("top", ...)``;
+* ``stop_servo(wall)``: the servo ends and the wall stops;
+* ``set_wall_velocity(wall, velocity)``: the wall moves at `velocity` [m/s] along its axis
+  (+x or +y, whichever side it bounds) until told otherwise; ends its servo; 0 stops it;
+* ``move_wall(wall, position)``: the wall jumps to `position` [m] (contacts follow at once);
+* ``remove_wall(wall)``: the wall and its contacts are gone (disks may leave through it);
+* ``set_blocked(ids, blocked=True)``: the disks `ids` (indices in add_disks order) never
+  move (every degree of freedom blocked, velocities zero: a rough base, a parked
+  reservoir) until released (``blocked=False``, at rest); snapshots say which
+  (Snapshot.bodies["blocked"]) and the measures leave them out (rollpack.snapshot);
+* ``set_gravity(g)``: gravity [m/s^2] along -y from the next step (0: off);
 * ``set_damp_gravity(on)``: local damping acts on the whole force (True) or spares gravity;
+
+Every one of these is state the checkpoint carries (native bit for bit, YADE in its scene
+and O.tags), so a phase (rollpack.scenario) may use any of them as entry actions: an
+isotropic packing is gravity off and a servo on each wall; pluviation is a blocked
+reservoir released a layer at a time.
 * ``run(steps)``, ``iter``, ``time``;
-* ``snapshot(contacts=True)`` -> :class:`~rollpack.snapshot.Snapshot`;
+* ``snapshot(contacts=True)`` -> :class:`~rollpack.snapshot.Snapshot` (each wall's position,
+  velocity and force; each disk's state and whether it is blocked);
 * ``save(path)`` and the class method ``load(path, model, dynamics, **options)``, in the
   engine's own format (file suffix ``checkpoint_suffix``), storing the law's record and
   refusing a checkpoint written for another law or dynamics;

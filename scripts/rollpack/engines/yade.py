@@ -278,7 +278,8 @@ class YadeEngine:
         check_record("law", json.loads(eng.O.tags["rollpack_law"]), model.record(), path)
         check_record("dynamics", dict(dt=float(eng.O.dt)), dict(dt=dynamics.dt), path)
         eng.law.rebind()
-        eng.walls = {k: int(v) for k, v in (kv.split(":") for kv in eng.O.tags["rollpack_walls"].split(","))}
+        tag = eng.O.tags["rollpack_walls"]  # empty once every wall is removed
+        eng.walls = {k: int(v) for k, v in (kv.split(":") for kv in tag.split(",") if kv)}
         eng.disk_ids = np.asarray(sorted(eng.law.radius))
         tags = eng.O.tags.keys()
         if "rollpack_servo" in tags and "rollpack_servos" not in tags:
