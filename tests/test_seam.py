@@ -271,6 +271,7 @@ def test_without_gravity_a_disk_floats_at_constant_velocity_and_falls_again_with
     e.set_disk(0, vx=0.01, vy=0.02)
     e.run(1)
     s0 = e.snapshot(contacts=False)
+    assert s0.gravity == 0.0  # what the measures use (unbalanced force)
     e.run(5000)
     s = e.snapshot(contacts=False)
     assert s.bodies["vx"][0] == s0.bodies["vx"][0] == 0.01 and s.bodies["vy"][0] == s0.bodies["vy"][0] == 0.02
@@ -294,7 +295,8 @@ def test_the_standin_reports_gravity_and_blocked_disks():
     w = float(s.bodies["mass"][1]) * 9.81
     assert -s.walls["bottom"]["fy"] == pytest.approx(w)  # the free disk's weight only
     e.set_gravity(0.0)
-    assert e.snapshot(contacts=False).walls["bottom"]["fy"] == 0.0
+    s = e.snapshot(contacts=False)
+    assert s.walls["bottom"]["fy"] == 0.0 and s.gravity == 0.0
 
 
 # -- checkpoints -----------------------------------------------------------------------------

@@ -28,7 +28,8 @@ def box_sample(run, s) -> dict:
                 volume_fraction=snap.volume_fraction(s, run.width * height),
                 coordination_number=snap.coordination_number(s), sigma_v=sv, sigma_h=sh,
                 kinetic_energy=snap.kinetic_energy(s),
-                unbalanced_force=snap.unbalanced_force(s, run.p["gravity"]), top_y=top)
+                unbalanced_force=snap.unbalanced_force(s, run.p["gravity"] if s.gravity is None else s.gravity),
+                top_y=top)
 
 
 def box_summary(run, m: dict, s) -> dict:

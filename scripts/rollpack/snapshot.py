@@ -34,6 +34,8 @@ class Snapshot:
     #: fx [N], fy [N]: the force the disks exert on the wall)
     walls: dict
     contacts: dict | None = None  #: CONTACT_COLUMNS -> arrays (None when not asked for)
+    #: gravity [m/s**2] along -y in the last step (engine.set_gravity may change it); None: unknown
+    gravity: float | None = None
 
     @property
     def n_disks(self) -> int:

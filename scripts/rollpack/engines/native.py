@@ -202,7 +202,7 @@ class NativeEngine:
                                    c["cx"], c["cy"], c["nx"], c["ny"], c["overlap"],
                                    (c["normal_force_x"], c["normal_force_y"]),
                                    (c["shear_force_x"], c["shear_force_y"]), c["theta_r"], c["moment"], c["kr"])
-        return Snapshot(self.iter, self.time, bodies, walls, cols)
+        return Snapshot(self.iter, self.time, bodies, walls, cols, float(self._e.gravity))
 
     # -- saving -----------------------------------------------------------------
 

@@ -255,7 +255,8 @@ class StandInEngine:
         forces = self._wall_forces(mass)
         walls = {k: dict(position=self.wall_pos[k], velocity=self._wall_velocity(k), fx=forces[k][0],
                          fy=forces[k][1]) for k in self.walls}
-        return Snapshot(self._iter, self._time, bodies, walls, self._contacts() if contacts else None)
+        return Snapshot(self._iter, self._time, bodies, walls, self._contacts() if contacts else None,
+                        self.gravity)
 
     # -- saving -----------------------------------------------------------------
 

@@ -259,7 +259,7 @@ class YadeEngine:
             c = list(zip(*c)) if c else [[] for _ in range(15)]
             cols = contact_columns(c[0], c[1], c[2], {v: k for k, v in self.walls.items()}, c[3], c[4], c[5], c[6],
                                    c[7], (c[8], c[9]), (c[10], c[11]), c[12], c[13], c[14])
-        return Snapshot(self.iter, self.time, bodies, walls, cols)
+        return Snapshot(self.iter, self.time, bodies, walls, cols, -float(self.newton.gravity[1]))
 
     # -- saving -----------------------------------------------------------------
 
