@@ -74,22 +74,19 @@ def wall_state(eng, n: int) -> dict:
 
 class BudgetEngine:
     """An engine that steps one step at a time and books the work of every force (module
-    docstring). Everything else is the wrapped engine's."""
+    docstring). Everything else is the wrapped engine's. The damping's work is what the
+    velocity change leaves unexplained by the contacts and gravity, so it holds for either
+    damping rule; gravity [m/s**2] is the run's, fixed."""
 
     def __init__(self, inner, gravity: float, dt: float, step_by_step: bool = True):
         self._inner, self._g, self._dt, self.step_by_step = inner, gravity, dt, step_by_step
         nan = float("nan")
         self.work = dict(contact=0.0, gravity=0.0, damping=0.0, walls=0.0) if step_by_step else \
             dict(contact=nan, gravity=nan, damping=nan, walls=nan)
-        self.damp_gravity = False
         self._prev = None
 
     def __getattr__(self, name):
         return getattr(self._inner, name)
-
-    def set_damp_gravity(self, on: bool) -> None:
-        self.damp_gravity = bool(on)
-        self._inner.set_damp_gravity(on)
 
     def run(self, steps: int) -> None:
         if not self.step_by_step:
