@@ -44,7 +44,7 @@ setup:
 
 # the native engine: one shared module, rebuilt when its sources change. No -march=native and
 # no -ffast-math, and no contraction into multiply-adds: a checkpoint must resume identically on
-# any node, and the arithmetic must stay YADE's (../shared/yade-disk-step.md).
+# any node, and the arithmetic must stay YADE's (docs/yade-disk-step.md).
 NATIVE_SRC := native/engine.cpp native/bindings.cpp native/engine.hpp native/kernels.hpp
 NATIVE_SO  := native/build/rollpack_native$(shell $(PY)-config --extension-suffix 2>/dev/null || echo .so)
 NATIVE_VERSION = 1.0+$(shell { cat $(NATIVE_SRC); echo '$(CXXFLAGS_NATIVE)'; } | sha1sum | cut -c1-12)

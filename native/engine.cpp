@@ -1,4 +1,4 @@
-// rollpack native engine: see engine.hpp. Section numbers refer to ../shared/yade-disk-step.md.
+// rollpack native engine: see engine.hpp. Section numbers refer to docs/yade-disk-step.md.
 #include "engine.hpp"
 
 #include <algorithm>

@@ -1,7 +1,7 @@
 // rollpack native engine: 2-D disks between axis-aligned walls with the study's contact law.
 //
 // One step is the arithmetic of YADE 2023.02a's step for rollpack's setup, as set out in
-// ../shared/yade-disk-step.md: reset forces; visit every candidate pair in (min id, max id)
+// docs/yade-disk-step.md: reset forces; visit every candidate pair in (min id, max id)
 // order (geometry, stiffness at creation, law); integrate (leapfrog with Cundall's local
 // damping, gravity damped or spared); move kinematic walls; run the wall servos. Forces are
 // summed per body in the same (min id, max id) order YADE uses with loopOnSortedInteractions,

@@ -3,7 +3,7 @@
 // Each kernel takes plain numbers and returns plain numbers, so it can be tested
 // on its own (tests/test_native_kernels.py drives them through the bindings).
 // Every expression is written in the order of evaluation that YADE 2023.02a uses
-// for the same quantity (../shared/yade-disk-step.md, section in brackets), one
+// for the same quantity (docs/yade-disk-step.md, section in brackets), one
 // rounding per operation: the engine is compiled with -ffp-contract=off so no
 // multiply-add is fused, and this file must not be reassociated "for speed".
 // Units: SI (m, N, N*m, rad, s).

@@ -1,6 +1,6 @@
 """rollpack's native engine (native/, C++17 through pybind11) behind the engine seam.
 
-It does the arithmetic of YADE 2023.02a's step for this setup (../shared/yade-disk-step.md),
+It does the arithmetic of YADE 2023.02a's step for this setup (docs/yade-disk-step.md),
 sums each body's forces in (min id, max id) order, and so matches YADE run with
 ``loopOnSortedInteractions=True`` bit for bit (tests/test_engines_agree.py); a fixed thread
 count gives the same result whatever it is. Options: ``neighbour_skin`` [m] of the Verlet
