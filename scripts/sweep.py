@@ -58,7 +58,7 @@ sys.path[:0] = [HERE, os.path.join(ROOT, "yade-law"), ROOT]
 import rollpack_io  # noqa: E402
 from rollpack import table as tables  # noqa: E402
 from rollpack.engines import ENGINES  # noqa: E402  (the names only: no engine is imported)
-from rollpack.params import DEFAULTS  # noqa: E402
+from rollpack.params import DEFAULTS, METHODS  # noqa: E402
 from rollpack.scenario import SCENARIOS  # noqa: E402  (the declarations only: nothing runs)
 from rollpack.params import row_name as _row_name  # noqa: E402
 
@@ -102,6 +102,9 @@ def read_table(path: str) -> tables.Table:
             if c == "engine" and got not in ENGINES:
                 raise TableError(f"{path}:{row.line}: column engine: {got!r} is not an engine; choose one of "
                                  f"{', '.join(ENGINES)}")
+            if c == "method" and got not in METHODS:
+                raise TableError(f"{path}:{row.line}: column method: {got!r} is not a method; choose one of "
+                                 f"{', '.join(METHODS)}")
             if c == "scenario" and got not in SCENARIOS:
                 raise TableError(f"{path}:{row.line}: column scenario: {got!r} is not a scenario; choose one of "
                                  f"{', '.join(sorted(SCENARIOS))}")

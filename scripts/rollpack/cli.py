@@ -23,8 +23,8 @@ def main(argv: list[str]) -> int:
     from .placement import PlacementError
     from .protocol import log, main_run
     from .runfolder import LockedError
-    log(f"parameters from {source}: scenario={p['scenario']} engine={p['engine']} b={p['b']} mu={p['mu']} "
-        f"n={p['n']} seed={p['seed']} dt={p['dt']} -> {out}")
+    log(f"parameters from {source}: scenario={p['scenario']} method={p['method']} engine={p['engine']} "
+        f"b={p['b']} mu={p['mu']} n={p['n']} seed={p['seed']} dt={p['dt']} -> {out}")
     try:
         check_available(p["engine"])
         return main_run(p, out)

@@ -14,18 +14,20 @@ from . import snapshot as snap
 
 def box_sample(run, s) -> dict:
     """One history sample of snapshot `s` of `run` (a rollpack.protocol.Protocol): the box's
-    height is the top wall's position when there is one, else the highest disk's top."""
+    width is between the side walls where they are now (they move under an isotropic
+    servo), its height from the floor to the top wall when there is one, else to the
+    highest disk's top."""
     b = s.bodies
     x, y, r = b["x"], b["y"], b["radius"]
     walls = s.wall_positions()
     top = walls.get("top", float(np.max(y + r)))
-    height = top - walls["bottom"]
-    sv, sh = snap.stresses(s.wall_forces(), run.width, height)
+    width, height = walls["right"] - walls["left"], top - walls["bottom"]
+    sv, sh = snap.stresses(s.wall_forces(), width, height)
     # a disk whose centre left the box has gone through a wall
-    outside = int(np.count_nonzero((x < 0) | (x > run.width) | (y < walls["bottom"]) | (y > top)))
+    outside = int(np.count_nonzero((x < walls["left"]) | (x > walls["right"]) | (y < walls["bottom"]) | (y > top)))
     run.state["max_outside"] = max(run.state.get("max_outside", 0), outside)
     return dict(step=s.iter, time=s.time, phase=run.state["phase"],
-                volume_fraction=snap.volume_fraction(s, run.width * height),
+                volume_fraction=snap.volume_fraction(s, width * height),
                 coordination_number=snap.coordination_number(s), sigma_v=sv, sigma_h=sh,
                 kinetic_energy=snap.kinetic_energy(s),
                 unbalanced_force=snap.unbalanced_force(s, run.p["gravity"] if s.gravity is None else s.gravity),
@@ -35,7 +37,8 @@ def box_sample(run, s) -> dict:
 def box_summary(run, m: dict, s) -> dict:
     """The measured part of the summary of an exported state: sample `m` of snapshot `s`."""
     sv, sh = m["sigma_v"], m["sigma_h"]
-    return dict(n_particles=s.n_disks, width=run.width, height=m["top_y"] - s.wall_positions()["bottom"],
+    walls = s.wall_positions()
+    return dict(n_particles=s.n_disks, width=walls["right"] - walls["left"], height=m["top_y"] - walls["bottom"],
                 volume_fraction=m["volume_fraction"], coordination_number=m["coordination_number"],
                 sigma_v=sv, sigma_h=sh, K=(sh / sv) if sv > 0 else None,
                 max_particles_outside_box=run.state.get("max_outside", 0),

@@ -6,7 +6,8 @@ YADE_BATCH names (``TABLE:LINE``, read by rollpack.table: no YADE needed) or fro
 :func:`validate` before anything is simulated, and a bad value stops the run with
 a message that names it. A table row without an ``out`` column runs in
 ``runs/<table name>/<row name>`` (:func:`row_name`: the name ``make sweep`` gives
-the row), so every row of any table gets its own folder.
+the row), so every row of any table gets its own folder. A parameter that only some
+``method`` reads (:data:`METHODS`) may not be set for another one.
 """
 from __future__ import annotations
 
@@ -23,12 +24,15 @@ STUDY_HEIGHT = 0.160
 
 DEFAULTS = dict(
     scenario="packing",    # what the run does (rollpack.scenario.SCENARIOS): packing, the study's
+    method="deposition",   # how packing prepares the disks before the oedometric loading: deposition (gravity)
+                           # | isotropic (no gravity, servos on all four walls to sigma_iso)
     b=0.0,                 # rolling friction coefficient: contact diameter a = b*d_min, 0 <= b <= 1
     mu=0.36,               # Coulomb friction coefficient between particles
     n=STUDY_N,             # number of disks
     seed=1,                # seed of the placement (the only random input)
     dt=5e-7,               # time step [s]
     sigma_v=1.0e5,         # vertical stress held by the top wall [N/m]
+    sigma_iso=1.0e4,       # method=isotropic: stress every wall is servoed to before gravity is on [N/m]
     damping=0.2,           # local non-viscous damping coefficient (spares gravity)
     gravity=9.81,          # [m/s**2], along -y
     kn=4.0e7,              # normal spring [N/m]
@@ -56,6 +60,11 @@ DEFAULTS = dict(
     native_rotation="angle",    # native engine: angle (the default, faster) | quaternion (YADE's arithmetic, bit for bit)
     verlet_dist=-0.5,           # yade engine: collider Verlet distance (negative: fraction of the smallest radius)
 )
+
+#: packing's preparation methods, and the parameters only that method reads: a run of another method that
+#: sets one of them to a non-default value is refused (it would be silently ignored)
+METHODS = {"deposition": (), "isotropic": ("sigma_iso",)}
+
 
 class ParameterError(ValueError):
     """A parameter is unknown or has an invalid value; the message names it."""
@@ -115,6 +124,7 @@ RULES = [
     ("seed", lambda p: p["seed"] >= 0, "must be >= 0"),
     ("dt", lambda p: p["dt"] > 0, "must be > 0"),
     ("sigma_v", lambda p: p["sigma_v"] > 0, "must be > 0"),
+    ("sigma_iso", lambda p: p["sigma_iso"] > 0, "must be > 0"),
     ("damping", lambda p: 0 <= p["damping"] < 1, "must lie in [0, 1)"),
     ("gravity", lambda p: p["gravity"] >= 0, "must be >= 0"),
     ("kn", lambda p: p["kn"] > 0, "must be > 0"),
@@ -164,9 +174,18 @@ def validate(given: dict) -> dict:
         if isinstance(v, float) and not v.is_integer():
             raise ParameterError(f"parameter {k} must be an integer, got {v!r}")
         p[k] = int(v)
+    if not isinstance(p["method"], str) or p["method"] not in METHODS:
+        raise ParameterError(f"parameter method={p['method']!r} is not a method; choose one of "
+                             f"{', '.join(METHODS)}")
     for name, ok, why in RULES:
         if not ok(p):
             raise ParameterError(f"parameter {name}={p[name]!r} {why}")
+    unread = [k for m, keys in METHODS.items() if m != p["method"] for k in keys
+              if k not in METHODS[p["method"]] and p[k] != DEFAULTS[k]]
+    if unread:
+        raise ParameterError(f"parameter {unread[0]}={p[unread[0]]!r} is not read by method={p['method']} "
+                             f"(only by method={next(m for m, ks in METHODS.items() if unread[0] in ks)}); "
+                             f"leave it out")
     limit = stability_limit(p)
     if p["dt"] > limit:
         raise ParameterError(f"parameter dt={p['dt']!r} is above the stability limit {limit:.3g} s of the "

@@ -29,7 +29,7 @@ from . import scenario as scenarios
 from . import snapshot as snap
 from .faults import maybe_die
 from .model import CheckpointMismatch, ContactModel, Dynamics
-from .params import DEFAULTS, box_size, mean_disk_area
+from .params import DEFAULTS, box_size
 from . import runfolder
 from .runfolder import RunFolder, provenance
 from .steady import SteadyState
@@ -61,12 +61,10 @@ class Protocol:
         self.dynamics = Dynamics(dt=p["dt"], gravity=p["gravity"], damping=p["damping"], damp_gravity=False)
         self.width, self.box_height = box_size(p["n"])
         self.engine = None
-        d_mean = 0.5 * (p["d_min"] + p["d_max"])
-        m_mean = p["areal_density"] * mean_disk_area(p["d_min"], p["d_max"])
-        self.ke_ref = p["ke_tol"] * m_mean * max(p["gravity"], 1e-12) * d_mean
-        self.steady = SteadyState(p["steady_window"], p["nu_tol"], p["z_tol"], self.ke_ref)
         self.state = dict(phase=self._phases[0].name, phase_t0=0.0, phase_iter0=0, entered=False, history=[],
                           phases={}, wall_seconds=0.0)
+        # the kinetic-energy bound is the phase's (Phase.steady_energy); run_phase sets it for each
+        self.steady = SteadyState(p["steady_window"], p["nu_tol"], p["z_tol"], self._phases[0].steady_energy(self))
         self._t_wall0 = time.time()
         self._last_ckpt = time.time()
         self._last_progress = 0.0
@@ -141,6 +139,7 @@ class Protocol:
         if not self.state["entered"]:
             self.enter_phase()
         phase = self.current()
+        self.steady.ke_ref = phase.steady_energy(self)
         steps = max(1, int(round(p["sample_interval"] / p["dt"])))
         samples = 0
         while True:
@@ -198,13 +197,13 @@ class Protocol:
         if least is not None:
             left = max(left, least(self) - t_phase)
         eta = left / self.p["dt"] / rate if rate > 0 else float("inf")
-        # each piece of the steady test against its tolerance (KE as a multiple of its tolerance,
-        # ke_tol*m*g*d per disk), then what the phase still waits for
+        # each piece of the steady test against its tolerance (KE as a multiple of the phase's bound
+        # per disk, Phase.steady_energy), then what the phase still waits for
         waiting = self.steady.lacking() + list(off)
         log(f"[{self.state['phase']}] t={m['time']:.4f} s  {rate:,.0f} steps/s  nu={m['volume_fraction']:.4f}  "
             f"Z={m['coordination_number']:.3f}  sigma_v={m['sigma_v']:.4g} N/m  "
             f"dnu={s['d_nu']:.1e}/{self.p['nu_tol']:g}  dZ={s['d_z']:.2g}/{self.p['z_tol']:g}  "
-            f"KE/tol={s['ke'] / self.ke_ref:.2g}  "
+            f"KE/tol={s['ke'] / self.steady.ke_ref:.2g}  "
             + (f"waiting for: {'; '.join(waiting)}" if waiting else "steady")
             + (f"  (phase time left >= {eta:.0f} s)" if eta >= 0.5 else ""))
 

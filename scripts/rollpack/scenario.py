@@ -47,6 +47,7 @@ import numpy as np
 
 from . import engines
 from .measures import box_sample, box_summary
+from .params import mean_disk_area
 from .placement import number_by_column, place_disks
 
 # -- entry actions: each applied once, as its phase begins, to the run (rollpack.protocol.Protocol)
@@ -63,10 +64,84 @@ class AddTopWall:
 
 @dataclass(frozen=True)
 class StartTopServo:
-    """The top-wall servo holding the force sigma_v*width [N/m * m], at most servo_speed [m/s]."""
+    """The top-wall servo holding the force sigma_v*width [N/m * m] (width: between the side
+    walls where they are), at most servo_speed [m/s]."""
 
     def apply(self, run) -> None:
-        run.engine.start_top_servo(run.p["sigma_v"] * run.width, run.p["servo_speed"])
+        run.engine.start_top_servo(run.p["sigma_v"] * wall_spans(run)["top"], run.p["servo_speed"])
+
+
+#: the four walls of the box
+WALLS = ("bottom", "left", "right", "top")
+#: each wall's axis (0: x, 1: y) and the sign of its outward normal along it (the side away from the disks)
+OUTWARD = {"bottom": (1, -1), "left": (0, -1), "right": (0, 1), "top": (1, 1)}
+
+
+def wall_spans(run) -> dict:
+    """Each wall's current span [m]: bottom and top the width between the side walls, left
+    and right the height from the floor to the top wall (to the highest disk's top without one)."""
+    s = run.engine.snapshot(contacts=False)
+    w = s.wall_positions()
+    width = w["right"] - w["left"]
+    height = w.get("top", float(np.max(s.bodies["y"] + s.bodies["radius"]))) - w["bottom"]
+    return dict(bottom=width, top=width, left=height, right=height)
+
+
+def wall_stresses(run) -> dict:
+    """Each wall's stress [N/m]: the force the disks push it with along its outward normal over its span."""
+    s = run.engine.snapshot(contacts=False)
+    spans = wall_spans(run)
+    return {k: OUTWARD[k][1] * (w["fy"] if OUTWARD[k][0] else w["fx"]) / spans[k] for k, w in s.walls.items()}
+
+
+@dataclass(frozen=True)
+class AddBoxTop:
+    """A top wall at the top of the placement box (params.box_size): every disk starts below it."""
+
+    def apply(self, run) -> None:
+        run.engine.add_wall("top", run.box_height)
+
+
+@dataclass(frozen=True)
+class ServoWalls:
+    """Servos on `walls`, each holding the force p[stress] [N/m] times its current span, at most
+    servo_speed [m/s]. As an entry action it starts them; as a control (after every sample) it
+    re-targets them, since the spans change as the walls move in."""
+    stress: str
+    walls: tuple = WALLS
+
+    def apply(self, run, m: dict | None = None) -> None:
+        spans = wall_spans(run)
+        for w in self.walls:
+            run.engine.start_servo(w, run.p[self.stress] * spans[w], run.p["servo_speed"])
+
+
+@dataclass(frozen=True)
+class StopServos:
+    """The servos of `walls` end; the walls stay where they are, at rest."""
+    walls: tuple = WALLS
+
+    def apply(self, run) -> None:
+        for w in self.walls:
+            run.engine.stop_servo(w)
+
+
+@dataclass(frozen=True)
+class RemoveWall:
+    """The wall `wall` and its contacts are gone."""
+    wall: str
+
+    def apply(self, run) -> None:
+        run.engine.remove_wall(self.wall)
+
+
+@dataclass(frozen=True)
+class SetGravity:
+    """Gravity [m/s**2] along -y from the next step: `g`, or the run's parameter gravity when None."""
+    g: float | None = None
+
+    def apply(self, run) -> None:
+        run.engine.set_gravity(run.p["gravity"] if self.g is None else self.g)
 
 
 @dataclass(frozen=True)
@@ -91,6 +166,48 @@ class SigmaVOnTarget:
         return abs(m["sigma_v"] - p["sigma_v"]) <= p["sigma_tol"] * p["sigma_v"]
 
 
+@dataclass(frozen=True)
+class WallStressesOnTarget:
+    """Every wall of `walls` pushed with a stress within sigma_tol (a fraction) of p[stress] [N/m]."""
+    stress: str
+    walls: tuple = WALLS
+    off = "wall stresses off target"
+
+    def holds(self, run, m: dict) -> bool:
+        target, tol = run.p[self.stress], run.p["sigma_tol"]
+        got = wall_stresses(run)
+        return all(abs(got[w] - target) <= tol * target for w in self.walls)
+
+
+# -- kinetic-energy bounds of the steady test [J per disk]: how still is still, a phase's property
+
+
+def lifting_energy(run) -> float:
+    """ke_tol*m_mean*g*d_mean: a fraction ke_tol of the energy of lifting a mean disk by its
+    diameter (rollpack.steady). Meaningless without gravity (g is floored at 1e-12 m/s**2)."""
+    p = run.p
+    d_mean = 0.5 * (p["d_min"] + p["d_max"])
+    m_mean = p["areal_density"] * mean_disk_area(p["d_min"], p["d_max"])
+    return p["ke_tol"] * m_mean * max(p["gravity"], 1e-12) * d_mean
+
+
+@dataclass(frozen=True)
+class ContactEnergy:
+    """ke_tol*(sigma*d_mean)**2/kn, sigma = p[stress] [N/m]: a fraction ke_tol of the elastic energy
+    a disk stores when the packing is confined by sigma (a contact carries about sigma*d_mean [N]
+    and stores f**2/(2 kn); a disk with its Z ~ 4 contacts owns two). Kinetic against elastic
+    energy, as MercuryDPM's quasi-static test; from the parameters, not measured, so the bound is
+    one number for the whole phase, as the gravity bound is. Without gravity the lifting energy
+    vanishes, and sigma*area (the stress's work over a disk) is kn/sigma ~ 4000 times the stored
+    energy: a bound that loose would call a packing still with a third of its energy in motion."""
+    stress: str
+
+    def __call__(self, run) -> float:
+        p = run.p
+        d_mean = 0.5 * (p["d_min"] + p["d_max"])
+        return p["ke_tol"] * (p[self.stress] * d_mean) ** 2 / p["kn"]
+
+
 def fall_time(run) -> float:
     """The time [s] a disk at the top of the box needs to land: sqrt(2H/g)."""
     return math.sqrt(2 * run.box_height / max(run.p["gravity"], 1e-12))
@@ -107,6 +224,7 @@ class Phase:
     until: tuple = ()     # objects with holds(run, sample) and `off`, all needed to end
     export: str | None = None
     lasts_at_least: Callable | None = None  # run -> seconds of simulated time
+    steady_energy: Callable = lifting_energy  # run -> the steady test's kinetic-energy bound [J per disk]
 
 
 def box_of_disks(run):
@@ -145,7 +263,17 @@ COMPRESSION_EQUILIBRIUM = Phase("compression_equilibrium", on_entry=(DampGravity
                                 until=(SigmaVOnTarget(),))
 
 
+ISOTROPIC = Phase("isotropic", on_entry=(SetGravity(0.0), AddBoxTop(), DampGravity(True), ServoWalls("sigma_iso")),
+                  control=(ServoWalls("sigma_iso"),), until=(WallStressesOnTarget("sigma_iso"),),
+                  export="prepared", steady_energy=ContactEnergy("sigma_iso"))
+SETTLE = Phase("settle", on_entry=(StopServos(), RemoveWall("top"), SetGravity(), DampGravity(True)))
+
+
 def packing_phases(p: dict) -> tuple:
+    if p["method"] == "isotropic":
+        if p["equilibrium"] == "none":  # damping spares gravity once it is on
+            return ISOTROPIC, replace(SETTLE, on_entry=SETTLE.on_entry[:-1] + (DampGravity(False),)), COMPRESSION
+        return ISOTROPIC, SETTLE, COMPRESSION, COMPRESSION_EQUILIBRIUM
     if p["equilibrium"] == "none":
         return replace(DEPOSITION, export="deposited"), COMPRESSION
     return (DEPOSITION, replace(DEPOSITION_EQUILIBRIUM, export="deposited"),

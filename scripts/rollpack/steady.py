@@ -29,7 +29,7 @@ class SteadyState:
     window: float
     nu_tol: float
     z_tol: float
-    ke_ref: float  #: ke_tol * m_mean * g * d_mean [J]
+    ke_ref: float  #: the kinetic-energy bound per disk [J]: the phase's (rollpack.scenario.Phase.steady_energy)
     samples: list = field(default_factory=list)  #: (t, nu, Z, ke_per_disk)
 
     def add(self, t: float, nu: float, z: float, ke_per_disk: float) -> None:
