@@ -4,12 +4,15 @@ A **phase** (:class:`Phase`) declares
 
 * ``on_entry``: the actions applied once when it begins (add the top wall, start the
   servo, choose the damping rule), in order;
-* ``control``: what acts while it runs, called after every history sample (nothing yet:
-  the hook for later phases; control inside a sample belongs to the engine, like the servo);
+* ``control``: what acts while it runs, called after every history sample (the isotropic
+  servos re-targeted from the walls' spans; control inside a sample belongs to the engine,
+  like the servo itself);
 * ``until``: its own end conditions, on top of the steady test every phase passes
   (rollpack.steady); a phase also ends, unconverged, after max_phase_time;
 * ``export``: the folder (below the run's) its end state is exported to, or None;
-* ``lasts_at_least``: a lower bound [s] of its simulated duration, for the progress line.
+* ``lasts_at_least``: a lower bound [s] of its simulated duration, for the progress line;
+* ``steady_energy``: the steady test's kinetic-energy bound per disk [J] (default the
+  gravity one, lifting_energy; the gravity-free isotropic phase's is ContactEnergy).
 
 A **scenario** (:class:`Scenario`) is a build step (the disks and the walls), its phases
 (a function of the run's parameters) and what it measures (rollpack.measures). The
@@ -31,6 +34,11 @@ study's is ``packing``:
   damped, rest means static equilibrium. The exported states are those equilibria.
   With equilibrium=none (the paper as written) there are no such phases: each state is
   exported as soon as its phase is steady, damping sparing gravity to the end.
+* method=isotropic replaces the deposition phases: ``isotropic`` (gravity off, a top wall at
+  the placement box's top, servos on all four walls to sigma_iso times each wall's current
+  span, re-targeted after every sample; exported to prepared/ when steady and every wall's
+  stress is on target), then ``settle`` (servos off, walls at rest where they are, top wall
+  removed, gravity on, whole force damped, until steady), then the compression below.
 * compression: the top wall starts where the highest disk just touches it and is moved
   by a servo (engine.start_top_servo) that holds the force on it at F = sigma_v*width
   [N per m of depth], approaching at most servo_speed [m/s]; gravity stays on; until

@@ -5,8 +5,10 @@ A phase is steady at simulated time t when, over the trailing window
 
 * the volume fraction nu varied by less than ``nu_tol`` (max - min),
 * the coordination number Z varied by less than ``z_tol`` (max - min),
-* the kinetic energy per disk at t is below ``ke_tol * m_mean * g * d_mean``
-  (the energy of lifting a mean disk by its own diameter), and
+* the kinetic energy per disk at t is below the phase's bound ``ke_ref``
+  (rollpack.scenario.Phase.steady_energy: ``ke_tol * m_mean * g * d_mean``, the energy
+  of lifting a mean disk by its own diameter, under gravity; a fraction ke_tol of the
+  stored elastic energy in the gravity-free isotropic phase), and
   counting translation of every body and rotation of every disk that touches
   another (a disk with no particle contact spins freely forever: no torque, so
   local damping cannot stop it, and its spin says nothing of the packing); and
