@@ -63,6 +63,9 @@ from rollpack.scenario import SCENARIOS  # noqa: E402  (the declarations only: n
 from rollpack.params import row_name as _row_name  # noqa: E402
 
 PY = "/usr/bin/python3"
+#: the columns whose values are names from a fixed list: column -> (what a value is, the names)
+CHOICES = {"engine": ("an engine", ENGINES), "method": ("a method", tuple(METHODS)),
+           "scenario": ("a scenario", tuple(sorted(SCENARIOS)))}
 PACK = os.path.join(HERE, "pack.py")
 SET_BY_SWEEP = ("out",)
 RUNNERS = ("own", "yade-batch")
@@ -99,15 +102,10 @@ def read_table(path: str) -> tables.Table:
                     raise TableError(f"{path}:{row.line}: column {c} needs a number, got {v!r}")
             elif isinstance(want, str) and not isinstance(got, str):
                 raise TableError(f"{path}:{row.line}: column {c} needs a quoted string, got {v!r}")
-            if c == "engine" and got not in ENGINES:
-                raise TableError(f"{path}:{row.line}: column engine: {got!r} is not an engine; choose one of "
-                                 f"{', '.join(ENGINES)}")
-            if c == "method" and got not in METHODS:
-                raise TableError(f"{path}:{row.line}: column method: {got!r} is not a method; choose one of "
-                                 f"{', '.join(METHODS)}")
-            if c == "scenario" and got not in SCENARIOS:
-                raise TableError(f"{path}:{row.line}: column scenario: {got!r} is not a scenario; choose one of "
-                                 f"{', '.join(sorted(SCENARIOS))}")
+            if c in CHOICES and got not in CHOICES[c][1]:
+                what, known = CHOICES[c]
+                raise TableError(f"{path}:{row.line}: column {c}: {got!r} is not {what}; choose one of "
+                                 f"{', '.join(known)}")
     return t
 
 

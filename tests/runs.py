@@ -59,3 +59,9 @@ def straight_run(out, **kw) -> dict:
     os.makedirs(out, exist_ok=True)
     assert protocol.main_run(standin_params(out, **kw), str(out)) == 0
     return summary(out)
+
+
+def sweep_standin(table, out) -> subprocess.CompletedProcess:
+    """scripts/sweep.py on `table` into `out`, stand-in rows, no aggregate: how a user starts one."""
+    return subprocess.run([PY, os.path.join(ROOT, "scripts", "sweep.py"), str(table), str(out), "--engine", "standin",
+                           "--no-aggregate"], capture_output=True, text=True, timeout=120)

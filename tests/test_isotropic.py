@@ -3,7 +3,6 @@ the prepared state exported, then gravity on, the top wall off, and the oedometr
 method=deposition. The parameters and their refusals, the phases on the stand-in (milliseconds),
 and one small native run with its mechanics and its resumption mid-isotropic byte for byte."""
 import os
-import subprocess
 
 import pandas as pd
 import pytest
@@ -79,8 +78,7 @@ def test_a_table_may_name_the_method_and_a_bad_one_stops_the_sweep_before_any_ro
     bad = tmp_path / "bad.table"
     bad.write_text("description method b n seed dt\nrow-a 'isotropic' 0.0 30 1 1e-6\nrow-b 'nope' 0.1 = = =\n")
     out = tmp_path / "sweep"
-    r = subprocess.run([runs.PY, os.path.join(runs.ROOT, "scripts", "sweep.py"), str(bad), str(out),
-                        "--engine", "standin", "--no-aggregate"], capture_output=True, text=True, timeout=120)
+    r = runs.sweep_standin(bad, out)
     assert r.returncode == 2 and "bad.table:3: column method: 'nope' is not a method" in r.stderr, r.stderr
     assert not out.exists()
 

@@ -182,8 +182,7 @@ def test_a_table_may_name_the_scenario_and_a_bad_one_stops_the_sweep_before_any_
     bad = tmp_path / "bad.table"
     bad.write_text("description scenario b n seed dt\nrow-a 'packing' 0.0 30 1 1e-6\nrow-b 'nope' 0.1 = = =\n")
     out = tmp_path / "sweep"
-    r = subprocess.run([runs.PY, os.path.join(runs.ROOT, "scripts", "sweep.py"), str(bad), str(out),
-                        "--engine", "standin", "--no-aggregate"], capture_output=True, text=True, timeout=120)
+    r = runs.sweep_standin(bad, out)
     assert r.returncode == 2 and "bad.table:3: column scenario: 'nope' is not a scenario" in r.stderr, r.stderr
     assert not out.exists()  # not even row-a ran
 
