@@ -127,7 +127,7 @@ choices: setup
 
 # the frictionless limit (mu = 0, b = 0): 2,000 disks, seed 7, its energies at every history sample
 # (bench/energy_budget.py --samples-only, about 10 min), and 300 disks with every force's work
-# booked step by step (about 5 min, a Python call per step; an interrupted budget run starts
+# booked step by step (about 2 min, a Python call per step; an interrupted budget run starts
 # again); their small outputs (summaries, analyses, the budgets and their figures) in
 # docs/frictionless/ and docs/frictionless/books-300/
 FRICTIONLESS := runs/frictionless
