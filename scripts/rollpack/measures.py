@@ -12,16 +12,21 @@ import numpy as np
 from . import snapshot as snap
 
 
-def box_sample(run, s) -> dict:
-    """One history sample of snapshot `s` of `run` (a rollpack.protocol.Protocol): the box's
-    width is between the side walls where they are now (they move under an isotropic
-    servo), its height from the floor to the top wall when there is one, else to the
-    highest disk's top."""
-    b = s.bodies
-    x, y, r = b["x"], b["y"], b["radius"]
+def box_extent(s) -> tuple[float, float, float]:
+    """(width, height, top) [m] of the box in snapshot `s`: the width between the side walls
+    where they are now (they move under an isotropic servo), the height from the floor to the
+    top wall when there is one, else to the highest disk's top, and that top's y."""
     walls = s.wall_positions()
-    top = walls.get("top", float(np.max(y + r)))
-    width, height = walls["right"] - walls["left"], top - walls["bottom"]
+    top = walls.get("top", float(np.max(s.bodies["y"] + s.bodies["radius"])))
+    return walls["right"] - walls["left"], top - walls["bottom"], top
+
+
+def box_sample(run, s) -> dict:
+    """One history sample of snapshot `s` of `run` (a rollpack.protocol.Protocol), in the box
+    of box_extent."""
+    x, y = s.bodies["x"], s.bodies["y"]
+    walls = s.wall_positions()
+    width, height, top = box_extent(s)
     sv, sh = snap.stresses(s.wall_forces(), width, height)
     # a disk whose centre left the box has gone through a wall
     outside = int(np.count_nonzero((x < walls["left"]) | (x > walls["right"]) | (y < walls["bottom"]) | (y > top)))
@@ -37,8 +42,8 @@ def box_sample(run, s) -> dict:
 def box_summary(run, m: dict, s) -> dict:
     """The measured part of the summary of an exported state: sample `m` of snapshot `s`."""
     sv, sh = m["sigma_v"], m["sigma_h"]
-    walls = s.wall_positions()
-    return dict(n_particles=s.n_disks, width=walls["right"] - walls["left"], height=m["top_y"] - walls["bottom"],
+    width, height, _ = box_extent(s)
+    return dict(n_particles=s.n_disks, width=width, height=height,
                 volume_fraction=m["volume_fraction"], coordination_number=m["coordination_number"],
                 sigma_v=sv, sigma_h=sh, K=(sh / sv) if sv > 0 else None,
                 max_particles_outside_box=run.state.get("max_outside", 0),

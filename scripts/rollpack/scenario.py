@@ -54,7 +54,7 @@ from typing import Callable
 import numpy as np
 
 from . import engines
-from .measures import box_sample, box_summary
+from .measures import box_extent, box_sample, box_summary
 from .params import mean_disk_area
 from .placement import number_by_column, place_disks
 
@@ -76,7 +76,7 @@ class StartTopServo:
     walls where they are), at most servo_speed [m/s]."""
 
     def apply(self, run) -> None:
-        run.engine.start_top_servo(run.p["sigma_v"] * wall_spans(run)["top"], run.p["servo_speed"])
+        run.engine.start_top_servo(run.p["sigma_v"] * wall_spans(_now(run))["top"], run.p["servo_speed"])
 
 
 #: the four walls of the box
@@ -85,21 +85,23 @@ WALLS = ("bottom", "left", "right", "top")
 OUTWARD = {"bottom": (1, -1), "left": (0, -1), "right": (0, 1), "top": (1, 1)}
 
 
-def wall_spans(run) -> dict:
-    """Each wall's current span [m]: bottom and top the width between the side walls, left
-    and right the height from the floor to the top wall (to the highest disk's top without one)."""
-    s = run.engine.snapshot(contacts=False)
-    w = s.wall_positions()
-    width = w["right"] - w["left"]
-    height = w.get("top", float(np.max(s.bodies["y"] + s.bodies["radius"]))) - w["bottom"]
+def wall_spans(s) -> dict:
+    """Each wall's span [m] in snapshot `s`: bottom and top the box's width, left and right its
+    height (rollpack.measures.box_extent)."""
+    width, height, _ = box_extent(s)
     return dict(bottom=width, top=width, left=height, right=height)
 
 
-def wall_stresses(run) -> dict:
-    """Each wall's stress [N/m]: the force the disks push it with along its outward normal over its span."""
-    s = run.engine.snapshot(contacts=False)
-    spans = wall_spans(run)
+def wall_stresses(s) -> dict:
+    """Each wall's stress [N/m] in snapshot `s`: the force the disks push it with along its
+    outward normal over its span."""
+    spans = wall_spans(s)
     return {k: OUTWARD[k][1] * (w["fy"] if OUTWARD[k][0] else w["fx"]) / spans[k] for k, w in s.walls.items()}
+
+
+def _now(run):
+    """The run's state after its last step, walls and disks without contacts."""
+    return run.engine.snapshot(contacts=False)
 
 
 @dataclass(frozen=True)
@@ -119,7 +121,7 @@ class ServoWalls:
     walls: tuple = WALLS
 
     def apply(self, run, m: dict | None = None) -> None:
-        spans = wall_spans(run)
+        spans = wall_spans(_now(run))
         for w in self.walls:
             run.engine.start_servo(w, run.p[self.stress] * spans[w], run.p["servo_speed"])
 
@@ -183,7 +185,7 @@ class WallStressesOnTarget:
 
     def holds(self, run, m: dict) -> bool:
         target, tol = run.p[self.stress], run.p["sigma_tol"]
-        got = wall_stresses(run)
+        got = wall_stresses(_now(run))
         return all(abs(got[w] - target) <= tol * target for w in self.walls)
 
 
