@@ -78,6 +78,10 @@ PAPER_TABLE = os.path.join(ROOT, "params", "paper.table")
 
 DEFAULT_SIZES = (1000, 5000, 19186)
 DEFAULT_THROUGHPUT = (5000, 19186)
+#: section 7: packings tiled from the smallest real run, up to a million disks
+DEFAULT_SCALING = (1000, 4000, 16000, 64000, 256000, 1024000)
+#: section 7's particle-steps per measurement, and its least number of timed steps
+SCALING_BUDGET, SCALING_MIN_STEPS, SCALING_WARMUP = 4.0e8, 1000, 100
 QUICK_SIZES = (200, 500)
 #: particle-steps timed per measurement, by engine (about 5 s each on one core); --quick: QUICK_SCALE of it
 BUDGET = {"native": 1.0e8, "yade": 3.0e6, "lammps": 2.0e7}
@@ -121,10 +125,23 @@ def parse_args(argv) -> argparse.Namespace:
     ap.add_argument("--keep-runs", action="store_true",
                     help="keep real runs made by another native build (marked in the report)")
     ap.add_argument("--runs-only", action="store_true", help="make (or keep) the real runs and their states, then stop")
+    ap.add_argument("--full-threads", type=int, default=1,
+                    help="threads of the largest real run (section 5; make paper's projection uses both counts)")
+    ap.add_argument("--scaling-sizes", default=None,
+                    help="comma-separated N of section 7, tiled from the smallest real run (default "
+                         + ",".join(map(str, DEFAULT_SCALING)) + "; 'none' to skip)")
     a = ap.parse_args(argv)
     a.argv = list(argv)
     default_sizes = QUICK_SIZES if a.quick else DEFAULT_SIZES
     a.sizes = positive_ints(a.sizes, "--sizes") if a.sizes else list(default_sizes)
+    if a.full_threads < 1:
+        raise BenchError(f"bench: --full-threads must be >= 1, got {a.full_threads}")
+    if a.scaling_sizes == "none":
+        a.scaling_sizes = []
+    elif a.scaling_sizes:
+        a.scaling_sizes = positive_ints(a.scaling_sizes, "--scaling-sizes")
+    else:
+        a.scaling_sizes = [] if a.quick else list(DEFAULT_SCALING)
     if a.throughput_sizes:
         a.throughput_sizes = positive_ints(a.throughput_sizes, "--throughput-sizes")
     else:
@@ -155,8 +172,8 @@ def native_version() -> str:
     return module().__version__
 
 
-def pack_command(n: int, out: str) -> list:
-    return [PY, os.path.join(ROOT, "scripts", "pack.py"), "engine=native", "threads=1", f"n={n}",
+def pack_command(n: int, out: str, threads: int = 1) -> list:
+    return [PY, os.path.join(ROOT, "scripts", "pack.py"), "engine=native", f"threads={threads}", f"n={n}",
             f"b={convert.B}", f"mu={convert.MU}", f"seed={convert.SEED}", f"dt={convert.DT!r}", f"out={out}",
             "progress_interval=60"]
 
@@ -188,7 +205,7 @@ def run_matches(summary: dict, n: int) -> list:
     return [k for k, v in want.items() if summary.get(k) != v]
 
 
-def run_record(n: int, keep: bool, current_version: str) -> dict:
+def run_record(n: int, keep: bool, current_version: str, threads: int = 1) -> dict:
     """The real n-disk run: its summary and the bench's record of how it ran (load averages,
     peak RSS); made when missing, re-made when another native build made it (unless `keep`)."""
     out = os.path.join(WORK, f"pack-n{n}")
@@ -200,27 +217,27 @@ def run_record(n: int, keep: bool, current_version: str) -> dict:
         if bad:
             raise BenchError(f"bench: {out} holds a run with other parameters ({', '.join(bad)}); "
                              f"move it away")
-        if s.get("finished") and (keep or s.get("engine_version") == current_version):
+        if s.get("finished") and s.get("threads", 1) == threads and (keep or s.get("engine_version") == current_version):
             rec = json.load(open(rec_path)) if os.path.exists(rec_path) else {}
             return dict(summary=s, run=rec, folder=out, stale=s.get("engine_version") != current_version)
         old = f"{out}.old-{s.get('engine_version', 'unknown')}"
-        print(f"bench: {out} was made by native {s.get('engine_version')}, not {current_version}: "
-              f"kept as {old}, made again", flush=True)
+        print(f"bench: {out} was made by native {s.get('engine_version')} on {s.get('threads', 1)} thread(s), "
+              f"not {current_version} on {threads}: kept as {old}, made again", flush=True)
         shutil.rmtree(old, ignore_errors=True)
         os.replace(out, old)
         for stale in (rec_path, os.path.join(WORK, f"pack-n{n}.log")):
             if os.path.exists(stale):
                 os.remove(stale)
     os.makedirs(WORK, exist_ok=True)
-    print(f"bench: the real run of {n} disks (native, one thread) -> {out}", flush=True)
-    cmd = pack_command(n, out)
+    print(f"bench: the real run of {n} disks (native, {threads} thread(s)) -> {out}", flush=True)
+    cmd = pack_command(n, out, threads)
     load0, t0 = os.getloadavg(), time.time()
     rss_file = os.path.join(WORK, f"pack-n{n}.rss")
     with open(os.path.join(WORK, f"pack-n{n}.log"), "a") as log:
         code = subprocess.call(timed(cmd, rss_file), stdout=log, stderr=subprocess.STDOUT,
-                               env=dict(os.environ, OMP_NUM_THREADS="1"))
+                               env=dict(os.environ, OMP_NUM_THREADS=str(threads)))
     rss = read_rss(rss_file)
-    rec = dict(n=n, returncode=code, command=" ".join(cmd), load_start=" ".join(f"{v:.2f}" for v in load0),
+    rec = dict(n=n, threads=threads, returncode=code, command=" ".join(cmd), load_start=" ".join(f"{v:.2f}" for v in load0),
                load_end=" ".join(f"{v:.2f}" for v in os.getloadavg()), started=t0, ended=time.time(), maxrss_kb=rss)
     write_json(rec_path, rec)
     if code != 0 or not os.path.exists(summary_path):
@@ -534,11 +551,12 @@ def section_memory(tp: dict, th: dict | None, recs: dict, full: int) -> tuple:
     return md, rows
 
 
-def section_time(recs: dict, full: int, slowdown: float | None, cores: int, paper: list) -> tuple:
+def section_time(recs: dict, full: int, slowdown: float | None, cores: int, paper: list,
+                 speedup2: float | None = None) -> tuple:
     """recs: {n: run record}; paper: the paper table's rows (parameter dicts)."""
-    md = ["## 5. Time to result: real runs of the protocol (native engine, one thread, dt = 5e-7 s)", "",
-          "| N | native build | steps | simulated s | wall s | steps/s | particle-steps/s | outside the engine "
-          "| load average at start → end |", "|---|---|---|---|---|---|---|---|---|"]
+    md = ["## 5. Time to result: real runs of the protocol (native engine, dt = 5e-7 s)", "",
+          "| N | threads | native build | steps | simulated s | wall s | steps/s | particle-steps/s | outside the engine "
+          "| load average at start → end |", "|---|---|---|---|---|---|---|---|---|---|"]
     rows = []
     for n in sorted(recs):
         s, r = recs[n]["summary"], recs[n].get("run") or {}
@@ -547,7 +565,7 @@ def section_time(recs: dict, full: int, slowdown: float | None, cores: int, pape
         share = f"{outside / (inside + outside):.1%}" if inside else "not recorded"
         build = s.get("engine_version", "?") + (" (not the current build)" if recs[n].get("stale") else "")
         load = f"{r.get('load_start', '?').split()[0]} → {r.get('load_end', '?').split()[0]}" if r else "not recorded"
-        md.append(f"| {n} | {build} | {s['steps']} | {s['simulated_time']:.3f} | {wall:.0f} | {s['steps'] / wall:.0f} | "
+        md.append(f"| {n} | {s.get('threads', 1)} | {build} | {s['steps']} | {s['simulated_time']:.3f} | {wall:.0f} | {s['steps'] / wall:.0f} | "
                   f"{fmt_rate(n * s['steps'] / wall)} M | {share} | {load} |")
         rows.append(dict(section="time", n=n, variant="total", steps=s["steps"], wall=wall,
                          simulated_time=s["simulated_time"],
@@ -559,8 +577,14 @@ def section_time(recs: dict, full: int, slowdown: float | None, cores: int, pape
             rows.append(dict(section="phase", n=n, variant=ph, steps=v["steps"], simulated_time=v["time"]))
     md.append("")
     small = [n for n in sorted(recs) if n != full]
-    t_full = recs[full]["summary"]["wall_clock_seconds"]
-    if len(small) >= 2:
+    t_measured = recs[full]["summary"]["wall_clock_seconds"]
+    full_threads = recs[full]["summary"].get("threads", 1)
+    # the one-thread time of the full-size run: measured, or from section 3's thread speed-up
+    t_full = t_measured if full_threads == 1 or not speedup2 else t_measured * speedup2
+    if full_threads == 2 and speedup2:
+        md += [f"The {full}-disk run used 2 threads: {t_measured / 60:.1f} min. On one thread it would take "
+               f"{t_full / 60:.1f} min (section 3's 2-thread speed-up, {speedup2:.2f}x).", ""]
+    if len(small) >= 2 and full_threads == 1:
         pred, p = power_fit(small, [recs[n]["summary"]["wall_clock_seconds"] for n in small], full)
         md += [f"Wall time fitted as c·N^p on the runs of {', '.join(map(str, small))} disks: p = {p:.2f}, which "
                f"predicts {pred:.0f} s at N = {full}; measured: {t_full:.0f} s ({t_full / pred:.2f}x the fit).", ""]
@@ -583,9 +607,45 @@ def section_time(recs: dict, full: int, slowdown: float | None, cores: int, pape
     md += ["Measured, not projected: the single full-size run above. Projected: the paper, which assumes every row "
            "takes as long as this one (b = 0.05, mu = 0.36); rows with other b and mu settle in other times "
            "(the phases' steps above are this row's).", ""]
+    if speedup2:
+        alone2 = jobs * t_full / speedup2 / 3600
+        md += [f"Or one 2-thread job at a time: {jobs} x {t_full / speedup2 / 60:.1f} min = **{alone2:.1f} h**"
+               + (" (faster: threads beat two jobs at once here)." if alone2 < total_h else
+                  " (slower than two one-thread jobs at once).") , ""]
+        rows.append(dict(section="paper", n=full, variant="hours_2threads_one_job", value=alone2))
     rows.append(dict(section="paper", n=full, variant="hours", value=total_h))
     rows.append(dict(section="paper", n=full, variant="rounds", value=k))
     rows.append(dict(section="paper", n=full, variant="core_hours", value=jobs * t_full / 3600))
+    return md, rows
+
+
+def section_scaling(sc: dict | None, source: int) -> tuple:
+    """sc: {n: {"j1": [results], "j2": [results]}} on packings tiled from the `source`-disk run."""
+    if not sc:
+        return [], []
+    md = [f"## 7. Throughput against N (native engine; packings tiled from the settled {source}-disk run)", "",
+          "| N | contacts | M particle-steps/s, 1 thread | 2 threads, per core | 2 threads / 1 | peak RSS, 1 thread (MB) "
+          "| bytes per disk |", "|---|---|---|---|---|---|---|"]
+    rows = []
+    ns = sorted(sc)
+    rss = {n: median_of(sc[n]["j1"], lambda r: r["peak_rss_kb"] or 0) * 1024 for n in ns}
+    base = ns[0]
+    for n in ns:
+        r1, r2 = median_of(sc[n]["j1"], rate), median_of(sc[n]["j2"], rate)
+        per = (rss[n] - rss[base]) / (n - base) if n != base else None
+        contacts = sc[n]["j1"][0].get("contacts")
+        md.append(f"| {n} | {contacts} | {fmt_rate(r1)} | {fmt_rate(r2)} | {2 * r2 / r1:.2f} | {rss[n] / 1e6:.0f} | "
+                  + (f"{per:.0f} |" if per is not None else "– |"))
+        rows.append(dict(section="scaling", n=n, variant="native_1thread", value=r1))
+        rows.append(dict(section="scaling", n=n, variant="native_2threads_per_core", value=r2))
+        rows.append(dict(section="scaling", n=n, variant="peak_rss_bytes", value=rss[n]))
+    md += ["", f"Each packing is copies of the settled {source}-disk packing side by side and stacked "
+           "(bench/convert.py tile): the same local structure at every N, so what changes with N is the cost of "
+           "memory alone. Bytes per disk: the peak RSS above the smallest packing's, over the disks added "
+           "(the interpreter and numpy are in every process). Contacts re-form in the first step (as in section 1), "
+           "so each packing relaxes a little while it is timed; timed steps: "
+           f"{SCALING_BUDGET:.0e} particle-steps over N, at least {SCALING_MIN_STEPS}, after {SCALING_WARMUP} "
+           "steps of warm-up.", ""]
     return md, rows
 
 
@@ -643,7 +703,7 @@ def main(argv=None) -> int:
     load_start = os.getloadavg()[0]
     version = native_version()
     # the real runs first (one at a time, nothing else of ours running): fixtures and section 5
-    recs = {n: run_record(n, a.keep_runs, version) for n in a.sizes}
+    recs = {n: run_record(n, a.keep_runs, version, a.full_threads if n == a.full else 1) for n in a.sizes}
     have_lammps = lammps_available()
     states = {n: make_states(n, recs[n], have_lammps, version)
               for n in sorted(set(a.throughput_sizes) | {a.sizes[0], a.full})}
@@ -698,7 +758,18 @@ def main(argv=None) -> int:
         versions["native"] += " (" + ", ".join(f"{k} {v}" for k, v in settings.items()) + ")"
     if have_lammps and tp:
         versions["LAMMPS"] = next(iter(tp.values()))["lammps"][0]["version"]
-    md, rows = assemble(a, recs, tp, th, kr, skins, versions, load_start, have_lammps)
+    # 7: throughput and memory against N, on packings tiled from the smallest real run
+    sc = {}
+    for n in a.scaling_sizes:
+        path = os.path.join(WORK, f"tiled-{a.sizes[0]}-n{n}.native.npz")
+        if not os.path.exists(path) or os.path.getmtime(path) < os.path.getmtime(recs[a.sizes[0]]["folder"]):
+            convert_cmd("tile", recs[a.sizes[0]]["folder"], str(n), path)
+        steps = max(SCALING_MIN_STEPS, int(round(SCALING_BUDGET / n)))
+        print(f"bench: throughput at {n} disks (tiled)", flush=True)
+        sc[n] = alternate({t: lambda t=t: measure(dict(engine="native", path=path, steps=steps, warmup=SCALING_WARMUP,
+                                                       options=dict(threads=int(t[1]))))
+                           for t in ("j1", "j2")}, 1)
+    md, rows = assemble(a, recs, tp, th, kr, skins, versions, load_start, have_lammps, sc)
     md.append(f"The benchmark took {(time.time() - t_start) / 60:.0f} min (real runs already in bench/work/ are "
               f"reused, new ones kept there).")
     write_report(a.out, md, rows)
@@ -706,7 +777,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def assemble(a, recs, tp, th, kr, skins, versions, load_start, have_lammps) -> tuple:
+def assemble(a, recs, tp, th, kr, skins, versions, load_start, have_lammps, sc=None) -> tuple:
     """Every section from the measurements: the report's lines and the csv's rows."""
     cmd = " ".join(["/usr/bin/python3 bench/bench.py", *a.argv])
     md = ["# rollpack benchmarks", "", f"Machine: {machine(versions, load_start)}.", "",
@@ -733,10 +804,15 @@ def assemble(a, recs, tp, th, kr, skins, versions, load_start, have_lammps) -> t
     m, r = section_memory(tp, th, recs, a.full)
     md += m
     rows += r
-    m, r = section_time(recs, a.full, slowdown, a.cores, paper_rows())
+    speedup2 = (median_of(th["j1"], lambda r: r["wall"]) / median_of(th["j2"], lambda r: r["wall"])
+                if th and th.get("j1") and th.get("j2") else None)
+    m, r = section_time(recs, a.full, slowdown, a.cores, paper_rows(), speedup2)
     md += m
     rows += r
     m, r = section_faster(kr, skins, a.sizes[0])
+    md += m
+    rows += r
+    m, r = section_scaling(sc, a.sizes[0])
     md += m
     rows += r
     md += ["Dropped from the YADE-only bench: YADE with 2 threads (the reference runs one thread, whose summation "

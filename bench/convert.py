@@ -6,6 +6,8 @@
                                                (writes OUT_PREFIX-<mode>.yade.gz)
     /usr/bin/python3 bench/convert.py collapse N FOLDER SIMULATED_SECONDS
                                                (a native run from placement into the collapse, exported)
+    /usr/bin/python3 bench/convert.py tile     RUN_FOLDER N OUT.native.npz
+                                               (the run's packing tiled until it holds >= N disks)
     (LAMMPS: write_lammps(), pure Python, called by bench.py)
 
 The source is what a run exports (particles.csv: x, y, radius, angle, vx, vy, omega of every
@@ -72,6 +74,61 @@ def build(name: str, state: dict, **options):
     for i in range(len(state["x"])):
         eng.set_disk(i, angle=float(state["angle"][i]), vx=float(state["vx"][i]), vy=float(state["vy"][i]),
                      omega=float(state["omega"][i]))
+    return eng
+
+
+def tile(state: dict, n_min: int) -> dict:
+    """A large packing made of copies of a settled one, for throughput against N: copies side by
+    side (each shifted by the box width) in rows stacked by the box height, as square an
+    arrangement as the copy count allows, until the packing holds at least n_min disks. Each
+    copy was pressed against its own walls, so copies touch at the seams without overlapping;
+    the inner walls are dropped and the outer ones kept. Ids run copy by copy, row by row, as
+    the protocol's placement numbers them (neighbours have nearby ids)."""
+    walls = state["walls"]
+    n = len(state["x"])
+    if "top" not in walls:
+        raise ValueError("tiling needs a state with a top wall (the box height)")
+    width, height = walls["right"] - walls["left"], walls["top"] - walls["bottom"]
+    copies = -(-n_min // n)
+    # rows x columns near a square box: columns*width ~ rows*height
+    cols = max(1, min(copies, round(math.sqrt(copies * height / width))))
+    rows = -(-copies // cols)
+    out = {k: [] for k in ("x", "y", "radius", "angle", "vx", "vy", "omega")}
+    for k in range(copies):
+        row, col = divmod(k, cols)
+        for key in out:
+            v = state[key]
+            if key == "x":
+                v = v + col * width
+            elif key == "y":
+                v = v + row * height
+            out[key].append(v)
+    tiled = {key: np.concatenate(v) for key, v in out.items()}
+    used_cols = min(cols, copies)
+    tiled["walls"] = {"bottom": walls["bottom"], "left": walls["left"],
+                      "right": walls["left"] + used_cols * width, "top": walls["bottom"] + rows * height}
+    return tiled
+
+
+def build_native(state: dict, **options):
+    """The native engine holding the state, as build("native", ...) makes it, but with the
+    disks' orientations and velocities written in one set_state instead of disk by disk (the
+    adapter's set_disk copies every body each call: hours at a million disks)."""
+    from rollpack import engines
+    eng = engines.create("native", model(), dynamics(), **options)
+    eng.add_disks(state["x"], state["y"], state["radius"])
+    for w in WALL_ORDER:
+        if w in state["walls"]:
+            eng.add_wall(w, state["walls"][w])
+    eng.start()
+    st = eng._e.get_state()
+    b = st["bodies"]
+    a = np.asarray(state["angle"], float)
+    b["qw"], b["qz"] = np.cos(0.5 * a), np.sin(0.5 * a)
+    b["theta"] = 2.0 * np.arctan2(b["qz"], b["qw"])
+    for k, src in (("vx", "vx"), ("vy", "vy"), ("omega", "omega")):
+        b[k] = np.asarray(state[src], float)
+    eng._e.set_state(st)
     return eng
 
 
@@ -199,12 +256,14 @@ def collapse_state(n: int, folder: str, simulated: float) -> None:
 
 
 def main(argv) -> int:
-    if len(argv) < 3 or argv[0] not in ("native", "yade", "collapse"):
+    if len(argv) < 3 or argv[0] not in ("native", "yade", "collapse", "tile"):
         print(__doc__, file=sys.stderr)
         return 2
     kind, folder, out = argv[0], argv[1], argv[2]
     if kind == "collapse":
         collapse_state(int(folder), out, float(argv[3]))
+    elif kind == "tile":
+        build_native(tile(read_state(folder), int(out))).save(argv[3])
     elif kind == "native":
         to_native(folder, out, *[float(a) for a in argv[3:4]])
     else:

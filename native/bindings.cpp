@@ -52,17 +52,18 @@ std::vector<double> vecd(py::dict d, const char* k) { return vec<double>(d[k]); 
 
 py::dict contacts_of(const Engine& e, bool all_state) {
     std::vector<std::size_t> idx;
-    for (std::size_t k = 0; k < e.hist_.size(); ++k)
-        if (e.hist_[k].real) idx.push_back(k);
-    const auto& H = e.hist_;
+    for (std::size_t k = 0; k < e.key_.size(); ++k)
+        if (e.flag_[k] & kReal) idx.push_back(k);
+    const auto& K = e.key_;
+    const auto& H = e.state_;
     const auto& F = e.force_;
     const auto& G = e.geom_;
     const int n = e.n_disks();
     py::dict d;
     // YADE's orientation: body 1 is the lower disk, or the wall of a wall contact
-    d["id1"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(H[k].j >= n ? H[k].j : H[k].i); });
-    d["id2"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(H[k].j >= n ? H[k].i : H[k].j); });
-    d["is_wall"] = column<bool>(idx, [&](std::size_t k) { return H[k].j >= n; });
+    d["id1"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(K[k].j >= n ? K[k].j : K[k].i); });
+    d["id2"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(K[k].j >= n ? K[k].i : K[k].j); });
+    d["is_wall"] = column<bool>(idx, [&](std::size_t k) { return K[k].j >= n; });
     d["cx"] = column<double>(idx, [&](std::size_t k) { return G[k].cx; });
     d["cy"] = column<double>(idx, [&](std::size_t k) { return G[k].cy; });
     d["nx"] = column<double>(idx, [&](std::size_t k) { return G[k].nx; });
@@ -74,20 +75,20 @@ py::dict contacts_of(const Engine& e, bool all_state) {
     d["shear_force_y"] = column<double>(idx, [&](std::size_t k) { return H[k].fsy; });
     d["theta_r"] = column<double>(idx, [&](std::size_t k) { return G[k].bending; });
     d["moment"] = column<double>(idx, [&](std::size_t k) { return F[k].mz; });
-    d["kr"] = column<double>(idx, [&](std::size_t k) { return H[k].kr; });
+    d["kr"] = column<double>(idx, [&](std::size_t k) { return e.pair_kr(k); });
     d["kn"] = column<double>(idx, [&](std::size_t k) { return H[k].kn; });
     d["ks"] = column<double>(idx, [&](std::size_t k) { return H[k].ks; });
     d["active"] = column<bool>(idx, [&](std::size_t k) { return F[k].active; });
     // each contact's elastic energy [J]: normal, tangential and rolling springs
     d["elastic_energy"] = column<double>(idx, [&](std::size_t k) {
         return normal_energy(H[k].kn, G[k].pen) + tangential_energy(H[k].ks, {H[k].fsx, H[k].fsy}) +
-               rolling_energy(H[k].kr, G[k].bending);
+               rolling_energy(e.pair_kr(k), G[k].bending);
     });
     if (all_state) {
-        d["i"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(H[k].i); });
-        d["j"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(H[k].j); });
-        d["iter_made_real"] = column<int64_t>(idx, [&](std::size_t k) { return H[k].iter_made_real; });
-        d["tan_phi"] = column<double>(idx, [&](std::size_t k) { return H[k].tan_phi; });
+        d["i"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(K[k].i); });
+        d["j"] = column<int64_t>(idx, [&](std::size_t k) { return int64_t(K[k].j); });
+        d["iter_made_real"] = column<int64_t>(idx, [&](std::size_t k) { return e.made_real_[k]; });
+        d["tan_phi"] = column<double>(idx, [&](std::size_t k) { return e.pair_tan_phi(k); });
         d["nox"] = column<double>(idx, [&](std::size_t k) { return H[k].nox; });
         d["noy"] = column<double>(idx, [&](std::size_t k) { return H[k].noy; });
         d["q10w"] = column<double>(idx, [&](std::size_t k) { return H[k].q10w; });
@@ -103,6 +104,14 @@ py::dict contacts_of(const Engine& e, bool all_state) {
     return d;
 }
 
+template <class T, class F>
+py::array_t<T> per_disk(const Engine& e, F get) {
+    py::array_t<T> a(e.body_.size());
+    T* p = a.mutable_data();
+    for (int k = 0; k < e.n_disks(); ++k) p[k] = get(k);
+    return a;
+}
+
 py::dict bodies_of(const Engine& e) {
     py::dict d;
     d["x"] = per_body<double>(e, [](const Body& b) { return b.x; });
@@ -110,13 +119,15 @@ py::dict bodies_of(const Engine& e) {
     d["vx"] = per_body<double>(e, [](const Body& b) { return b.vx; });
     d["vy"] = per_body<double>(e, [](const Body& b) { return b.vy; });
     const bool angle = e.rotation() == Rotation::Angle;
-    d["qw"] = per_body<double>(e, [angle](const Body& b) { return angle ? std::cos(0.5 * b.theta) : b.qw; });
-    d["qz"] = per_body<double>(e, [angle](const Body& b) { return angle ? std::sin(0.5 * b.theta) : b.qz; });
-    d["theta"] = per_body<double>(e, [](const Body& b) { return b.theta; });
+    d["qw"] = per_disk<double>(e, [&](int k) { return angle ? std::cos(0.5 * e.disk_theta(k)) : e.disk_qw(k); });
+    d["qz"] = per_disk<double>(e, [&](int k) { return angle ? std::sin(0.5 * e.disk_theta(k)) : e.disk_qz(k); });
+    d["theta"] = per_disk<double>(e, [&](int k) { return e.disk_theta(k); });
     d["omega"] = per_body<double>(e, [](const Body& b) { return b.w; });
     d["radius"] = per_body<double>(e, [](const Body& b) { return b.r; });
     d["mass"] = arr(e.m_); d["inertia"] = arr(e.inertia_);
-    d["fx"] = arr(e.fx_); d["fy"] = arr(e.fy_); d["torque"] = arr(e.t_);
+    d["fx"] = per_disk<double>(e, [&](int k) { return e.load_[k].fx; });
+    d["fy"] = per_disk<double>(e, [&](int k) { return e.load_[k].fy; });
+    d["torque"] = per_disk<double>(e, [&](int k) { return e.load_[k].t; });
     d["blocked"] = arr(e.blocked_);
     return d;
 }
@@ -163,15 +174,25 @@ void set_state(Engine& e, py::dict d) {
     py::dict b = d["bodies"];
     auto x = vecd(b, "x"), y = vecd(b, "y"), vx = vecd(b, "vx"), vy = vecd(b, "vy"), qw = vecd(b, "qw"),
          qz = vecd(b, "qz"), w = vecd(b, "omega"), r = vecd(b, "radius"), th = vecd(b, "theta");
-    e.m_ = vecd(b, "mass"); e.inertia_ = vecd(b, "inertia");
-    e.fx_ = vecd(b, "fx"); e.fy_ = vecd(b, "fy"); e.t_ = vecd(b, "torque");
-    e.blocked_ = vec<uint8_t>(b["blocked"]);
+    auto m = vecd(b, "mass"), inertia = vecd(b, "inertia");
+    auto fx_b = vecd(b, "fx"), fy_b = vecd(b, "fy"), t_b = vecd(b, "torque");
+    auto blocked = vec<uint8_t>(b["blocked"]);
     const std::size_t n = x.size();
-    for (auto* v : {&y, &vx, &vy, &qw, &qz, &w, &r, &th, &e.m_, &e.inertia_, &e.fx_, &e.fy_, &e.t_})
+    for (auto* v : {&y, &vx, &vy, &qw, &qz, &w, &r, &th, &m, &inertia, &fx_b, &fy_b, &t_b})
         if (v->size() != n) throw std::invalid_argument("checkpoint: body arrays differ in length");
-    if (e.blocked_.size() != n) throw std::invalid_argument("checkpoint: body arrays differ in length");
+    if (blocked.size() != n) throw std::invalid_argument("checkpoint: body arrays differ in length");
+    e.m_ = m; e.inertia_ = inertia; e.blocked_ = blocked;
+    const bool quaternion = e.rotation() == Rotation::Quaternion;
     e.body_.assign(n, Body{});
-    for (std::size_t k = 0; k < n; ++k) e.body_[k] = Body{x[k], y[k], vx[k], vy[k], w[k], qw[k], qz[k], r[k], th[k]};
+    e.idle_.assign(n, IdleOrientation{});
+    e.load_.assign(n, Load{});
+    for (std::size_t k = 0; k < n; ++k) {
+        Body& B = e.body_[k];
+        B.x = x[k]; B.y = y[k]; B.vx = vx[k]; B.vy = vy[k]; B.w = w[k]; B.r = r[k];
+        if (quaternion) { B.o0 = qw[k]; B.o1 = qz[k]; e.idle_[k].theta = th[k]; }
+        else { B.o0 = th[k]; B.o1 = 0.0; e.idle_[k].qw = qw[k]; e.idle_[k].qz = qz[k]; }
+        e.load_[k] = Load{fx_b[k], fy_b[k], t_b[k]};
+    }
     py::dict wd = d["walls"];
     auto ax = vec<int64_t>(wd["axis"]);
     auto pos = vecd(wd, "position"), wvx = vecd(wd, "vx"), wvy = vecd(wd, "vy"), fx = vecd(wd, "fx"),
@@ -198,23 +219,33 @@ void set_state(Engine& e, py::dict d) {
                           "q20w", "q20z", "overlap", "nx", "ny", "cx", "cy", "fn", "theta_r", "fx", "fy", "t1", "t2",
                           "moment"})
         cols.push_back(vecd(c, k));
-    e.hist_.clear();
-    e.force_.clear();
-    e.geom_.clear();
+    e.key_.clear(); e.flag_.clear(); e.state_.clear(); e.made_real_.clear();
+    e.force_.clear(); e.geom_.clear();
     for (std::size_t k = 0; k < ci.size(); ++k) {
-        ContactHistory H;
+        ContactState H;
         ContactForce F;
         ContactGeometry G;
-        H.i = int32_t(ci[k]); H.j = int32_t(cj[k]); H.real = true; H.iter_made_real = im[k];
+        double tan_phi = 0, kr = 0;
         F.active = act[k];
         int q = 0;
-        for (double* f : {&H.kn, &H.ks, &H.tan_phi, &H.kr, &H.fsx, &H.fsy, &H.nox, &H.noy, &H.q10w, &H.q10z, &H.q20w,
+        for (double* f : {&H.kn, &H.ks, &tan_phi, &kr, &H.fsx, &H.fsy, &H.nox, &H.noy, &H.q10w, &H.q10z, &H.q20w,
                           &H.q20z, &G.pen, &G.nx, &G.ny, &G.cx, &G.cy, &G.fn, &G.bending, &F.fx, &F.fy, &F.t1, &F.t2,
                           &F.mz})
             *f = cols[q++][k];
-        e.hist_.push_back(H);
+        e.key_.push_back(PairKey{int32_t(ci[k]), int32_t(cj[k])});
+        e.flag_.push_back(kReal);
+        e.state_.push_back(H);
+        e.made_real_.push_back(im[k]);
         e.force_.push_back(F);
         e.geom_.push_back(G);
+        // the engine derives these from the model and the radii: a checkpoint that disagrees
+        // was written with another law and cannot resume this one
+        const std::size_t p = e.key_.size() - 1;
+        if (e.key_[p].i < 0 || e.key_[p].i >= int(n) || e.key_[p].j <= e.key_[p].i ||
+            e.key_[p].j >= int(n) + int(e.walls_.size()))
+            throw std::invalid_argument("checkpoint: a contact names a body that does not exist");
+        if (tan_phi != e.pair_tan_phi(p) || kr != e.pair_kr(p))
+            throw std::invalid_argument("checkpoint: a contact's tan_phi or kr is not the model's (another law?)");
     }
     py::dict s = d["scalars"];
     e.iter_ = s["iter"].cast<int64_t>();

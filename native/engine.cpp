@@ -31,9 +31,11 @@ void Engine::add_disks(const std::vector<double>& x, const std::vector<double>& 
         body_[k].x = x[k];
         body_[k].y = y[k];
         body_[k].r = r[k];
+        if (rotation_ == Rotation::Angle) body_[k].o0 = 0.0;
     }
+    idle_.assign(n, IdleOrientation{});
     m_ = mass; inertia_ = inertia;
-    fx_.assign(n, 0.0); fy_.assign(n, 0.0); t_.assign(n, 0.0);
+    load_.assign(n, Load{});
     blocked_.assign(n, 0);
     need_rebuild_ = true;
 }
@@ -51,8 +53,10 @@ int Engine::add_wall(int axis, double position) {
 void Engine::set_disk(int id, double x, double y, double qw, double qz, double vx, double vy, double w) {
     if (id < 0 || id >= n_disks()) throw std::out_of_range("no disk with that id");
     Body& b = body_[id];
-    b.x = x; b.y = y; b.qw = qw; b.qz = qz; b.vx = vx; b.vy = vy; b.w = w;
-    b.theta = 2.0 * std::atan2(qz, qw);
+    b.x = x; b.y = y; b.vx = vx; b.vy = vy; b.w = w;
+    const double theta = 2.0 * std::atan2(qz, qw);
+    if (rotation_ == Rotation::Quaternion) { b.o0 = qw; b.o1 = qz; idle_[id].theta = theta; }
+    else { b.o0 = theta; b.o1 = 0.0; idle_[id].qw = qw; idle_[id].qz = qz; }
     need_rebuild_ = true;
 }
 
@@ -89,12 +93,14 @@ void Engine::remove_wall(int wall_id) {
     W.vx = W.vy = W.fx = W.fy = W.t = 0.0;
     // its contacts end here, history and all; the rebuild below makes no new pairs with it
     std::size_t out = 0;
-    for (std::size_t p = 0; p < hist_.size(); ++p) {
-        if (hist_[p].j == wall_id) continue;
-        hist_[out] = hist_[p]; force_[out] = force_[p]; geom_[out] = geom_[p];
+    for (std::size_t p = 0; p < key_.size(); ++p) {
+        if (key_[p].j == wall_id) continue;
+        key_[out] = key_[p]; flag_[out] = flag_[p]; state_[out] = state_[p]; made_real_[out] = made_real_[p];
+        force_[out] = force_[p]; geom_[out] = geom_[p];
         ++out;
     }
-    hist_.resize(out); force_.resize(out); geom_.resize(out);
+    key_.resize(out); flag_.resize(out); state_.resize(out); made_real_.resize(out);
+    force_.resize(out); geom_.resize(out);
     need_rebuild_ = true;
 }
 
@@ -118,7 +124,7 @@ bool Engine::stop_servo(int wall_id) {
 
 void Engine::set_threads(int n) {
     if (n < 1) throw std::invalid_argument("threads must be >= 1");
-    threads_ = n;
+    threads_ = n;  // the routing follows on the next step (route())
 }
 
 void Engine::run(int64_t steps) {
@@ -139,10 +145,10 @@ bool Engine::must_rebuild() const {
     return 2.0 * dd >= skin_ || dd + dw >= skin_;
 }
 
+
 void Engine::rebuild() {
     const int n = n_disks();
-    const int nb = n + n_walls();
-    std::vector<ContactHistory> fresh;
+    fresh_.clear();
     if (n > 0) {
         double rmax = 0, xmin = body_[0].x, xmax = body_[0].x, ymin = body_[0].y, ymax = body_[0].y;
         for (const Body& b : body_) {
@@ -155,17 +161,18 @@ void Engine::rebuild() {
         const int ny = std::max(1, std::min(4096, int((ymax - ymin) / cell) + 1));
         auto cx = [&](double v) { return std::min(nx - 1, std::max(0, int((v - xmin) / cell))); };
         auto cy = [&](double v) { return std::min(ny - 1, std::max(0, int((v - ymin) / cell))); };
-        std::vector<int32_t> head(std::size_t(nx) * ny, -1), next(n, -1);
+        cell_head_.assign(std::size_t(nx) * ny, -1);
+        cell_next_.assign(n, -1);
         for (int k = n - 1; k >= 0; --k) {  // each cell's chain in ascending id
             const std::size_t c = std::size_t(cy(body_[k].y)) * nx + cx(body_[k].x);
-            next[k] = head[c];
-            head[c] = k;
+            cell_next_[k] = cell_head_[c];
+            cell_head_[c] = k;
         }
         int nthreads = 1;
 #ifdef _OPENMP
         nthreads = threads_;
 #endif
-        std::vector<std::vector<ContactHistory>> parts(nthreads);
+        fresh_parts_.resize(nthreads);
 #pragma omp parallel num_threads(nthreads)
         {
             int tid = 0;
@@ -173,7 +180,8 @@ void Engine::rebuild() {
             tid = omp_get_thread_num();
 #endif
             const int lo = int(int64_t(n) * tid / nthreads), hi = int(int64_t(n) * (tid + 1) / nthreads);
-            std::vector<ContactHistory>& out = parts[tid];
+            std::vector<PairKey>& out = fresh_parts_[tid];
+            out.clear();
             std::vector<int32_t> nb_ids;
             for (int i = lo; i < hi; ++i) {
                 nb_ids.clear();
@@ -181,72 +189,52 @@ void Engine::rebuild() {
                 const int ci = cx(bi.x), cj = cy(bi.y);
                 for (int b = std::max(0, cj - 1); b <= std::min(ny - 1, cj + 1); ++b)
                     for (int a = std::max(0, ci - 1); a <= std::min(nx - 1, ci + 1); ++a)
-                        for (int j = head[std::size_t(b) * nx + a]; j >= 0; j = next[j]) {
+                        for (int j = cell_head_[std::size_t(b) * nx + a]; j >= 0; j = cell_next_[j]) {
                             if (j <= i) continue;
                             const Body& bj = body_[j];
                             const double dx = bj.x - bi.x, dy = bj.y - bi.y, s = bi.r + bj.r + skin_;
                             if (dx * dx + dy * dy < s * s) nb_ids.push_back(j);
                         }
                 std::sort(nb_ids.begin(), nb_ids.end());
-                ContactHistory c;
-                c.i = i;
-                for (int j : nb_ids) {
-                    c.j = j;
-                    out.push_back(c);
-                }
+                for (int j : nb_ids) out.push_back(PairKey{i, j});
                 for (int w = 0; w < n_walls(); ++w) {
                     const Wall& W = walls_[w];
                     if (!W.active) continue;
                     const double p = W.axis == 0 ? bi.x : bi.y;
-                    if (std::fabs(p - W.pos) < bi.r + skin_) {
-                        c.j = n + w;
-                        out.push_back(c);
-                    }
+                    if (std::fabs(p - W.pos) < bi.r + skin_) out.push_back(PairKey{i, n + w});
                 }
             }
         }
-        std::size_t total = 0;
-        for (auto& p : parts) total += p.size();
-        fresh.reserve(total);
-        for (auto& p : parts) fresh.insert(fresh.end(), p.begin(), p.end());
+        for (auto& part : fresh_parts_) fresh_.insert(fresh_.end(), part.begin(), part.end());
     }
-    // carry every real contact over with its history and last forces; one that left the
-    // candidates stays a candidate until it separates
-    std::vector<ContactHistory> hist;
-    std::vector<ContactForce> force;
-    std::vector<ContactGeometry> geom;
-    hist.reserve(fresh.size() + 16);
-    force.reserve(fresh.size() + 16);
-    geom.reserve(fresh.size() + 16);
-    auto key_less = [](const ContactHistory& p, const ContactHistory& q) {
-        return p.i < q.i || (p.i == q.i && p.j < q.j);
-    };
+    // carry every real contact over with its history; one that left the candidates stays a
+    // candidate until it separates. Forces and geometry are not carried: run()'s last step
+    // writes them for every pair, and nothing reads them before.
+    key_next_.clear(); flag_next_.clear(); state_next_.clear(); made_next_.clear();
+    const std::size_t cap = fresh_.size() + 16;
+    key_next_.reserve(cap); flag_next_.reserve(cap); state_next_.reserve(cap); made_next_.reserve(cap);
+    auto key_less = [](const PairKey& p, const PairKey& q) { return p.i < q.i || (p.i == q.i && p.j < q.j); };
     std::size_t a = 0, b = 0;
-    auto keep_old = [&](std::size_t k) { hist.push_back(hist_[k]); force.push_back(force_[k]); geom.push_back(geom_[k]); };
-    auto take_new = [&](std::size_t k) { hist.push_back(fresh[k]); force.emplace_back(); geom.emplace_back(); };
-    while (a < fresh.size() || b < hist_.size()) {
-        if (b < hist_.size() && !hist_[b].real) { ++b; continue; }
-        if (b >= hist_.size()) { take_new(a++); continue; }
-        if (a >= fresh.size() || key_less(hist_[b], fresh[a])) { keep_old(b++); continue; }
-        if (key_less(fresh[a], hist_[b])) { take_new(a++); continue; }
+    const std::size_t na = fresh_.size(), nb_old = key_.size();
+    auto keep_old = [&](std::size_t k) {
+        key_next_.push_back(key_[k]); flag_next_.push_back(kReal);
+        state_next_.push_back(state_[k]); made_next_.push_back(made_real_[k]);
+    };
+    auto take_new = [&](std::size_t k) {
+        key_next_.push_back(fresh_[k]); flag_next_.push_back(0);
+        state_next_.emplace_back(); made_next_.push_back(-1);
+    };
+    while (a < na || b < nb_old) {
+        if (b < nb_old && !(flag_[b] & kReal)) { ++b; continue; }
+        if (b >= nb_old) { take_new(a++); continue; }
+        if (a >= na || key_less(key_[b], fresh_[a])) { keep_old(b++); continue; }
+        if (key_less(fresh_[a], key_[b])) { take_new(a++); continue; }
         keep_old(b++);
         ++a;
     }
-    hist_.swap(hist);
-    force_.swap(force);
-    geom_.swap(geom);
-    // per body, its pairs in ascending pair index: the order YADE sums a body's forces in
-    inc_start_.assign(nb + 1, 0);
-    for (const ContactHistory& c : hist_) { ++inc_start_[c.i + 1]; ++inc_start_[c.j + 1]; }
-    for (int k = 0; k < nb; ++k) inc_start_[k + 1] += inc_start_[k];
-    inc_.assign(inc_start_[nb], 0);
-    std::vector<int32_t> fill(inc_start_.begin(), inc_start_.end() - 1);
-    for (std::size_t p = 0; p < hist_.size(); ++p) {
-        const int64_t wall = hist_[p].j >= n ? 1 : 0;
-        // YADE's body 1 is disk i of a disk pair and the wall of a wall pair
-        inc_[fill[hist_[p].i]++] = (int64_t(p) << 2) | ((wall ? 1 : 0) << 1) | wall;
-        inc_[fill[hist_[p].j]++] = (int64_t(p) << 2) | ((wall ? 0 : 1) << 1) | wall;
-    }
+    key_.swap(key_next_); flag_.swap(flag_next_); state_.swap(state_next_); made_real_.swap(made_next_);
+    force_.resize(key_.size());
+    geom_.resize(key_.size());
     xref_.resize(n);
     yref_.resize(n);
     for (int k = 0; k < n; ++k) { xref_[k] = body_[k].x; yref_[k] = body_[k].y; }
@@ -254,28 +242,90 @@ void Engine::rebuild() {
     for (std::size_t k = 0; k < walls_.size(); ++k) wref_[k] = walls_[k].pos;
     max_disp2_ = 0.0;
     need_rebuild_ = false;
+    routed_for_ = 0;
     ++rebuilds_;
+}
+
+void Engine::route() {
+    // Thread t owns a contiguous range of disk ids and the candidates whose i it owns; the
+    // ranges are cut where the candidate list is cut in equal parts. A disk that a candidate
+    // of another thread touches is summed after the pair pass from the stored forces, in
+    // ascending candidate index (the order every body sums in), and so is every wall; all
+    // other disks are summed during the pass by the thread that owns them, also in ascending
+    // index. The sums are therefore the ones a single thread makes, whatever the count.
+    const int T = threads_, n = n_disks(), nw = n_walls();
+    const std::size_t np = key_.size();
+    lo_.assign(T + 1, n);
+    lo_[0] = 0;
+    for (int t = 1; t < T; ++t) {
+        const std::size_t cut = np * std::size_t(t) / std::size_t(T);
+        lo_[t] = std::max(lo_[t - 1], cut < np ? int(key_[cut].i) : n);
+    }
+    seg_.assign(T + 1, np);
+    for (int t = 0; t < T; ++t)
+        seg_[t] = std::size_t(std::lower_bound(key_.begin(), key_.end(), lo_[t],
+                                               [](const PairKey& k, int v) { return k.i < v; }) - key_.begin());
+    std::vector<int> owner(n);
+    for (int t = 0; t < T; ++t)
+        for (int k = lo_[t]; k < lo_[t + 1]; ++k) owner[k] = t;
+    std::vector<uint8_t> edge(n, 0);
+    for (const PairKey& k : key_)
+        if (k.j < n && owner[k.i] != owner[k.j]) edge[k.j] = 1;
+    // gathered bodies: edge disks by id, then the walls
+    gather_body_.assign(n + nw, -1);
+    gather_id_.clear();
+    int ng = 0;
+    gdisk_.assign(T + 1, 0);
+    for (int t = 0; t < T; ++t) {
+        gdisk_[t] = ng;
+        for (int k = lo_[t]; k < lo_[t + 1]; ++k)
+            if (edge[k]) { gather_body_[k] = ng++; gather_id_.push_back(k); }
+    }
+    gdisk_[T] = ng;
+    for (int w = 0; w < nw; ++w) { gather_body_[n + w] = ng++; gather_id_.push_back(n + w); }
+    gather_start_.assign(ng + 1, 0);
+    for (std::size_t p = 0; p < np; ++p) {
+        const PairKey k = key_[p];
+        uint8_t f = uint8_t(flag_[p] & kReal);
+        if (gather_body_[k.i] >= 0) { f |= kGatherI; ++gather_start_[gather_body_[k.i] + 1]; }
+        if (gather_body_[k.j] >= 0) { f |= kGatherJ; ++gather_start_[gather_body_[k.j] + 1]; }
+        flag_[p] = f;
+    }
+    for (int g = 0; g < ng; ++g) gather_start_[g + 1] += gather_start_[g];
+    gather_list_.assign(gather_start_[ng], 0);
+    std::vector<int32_t> fill(gather_start_.begin(), gather_start_.end() - 1);
+    for (std::size_t p = 0; p < np; ++p) {
+        const PairKey k = key_[p];
+        const int64_t wall = k.j >= n ? 1 : 0;
+        // YADE's body 1 is disk i of a disk pair and the wall of a wall pair
+        if (flag_[p] & kGatherI) gather_list_[fill[gather_body_[k.i]]++] = (int64_t(p) << 2) | ((wall ? 1 : 0) << 1) | wall;
+        if (flag_[p] & kGatherJ) gather_list_[fill[gather_body_[k.j]]++] = (int64_t(p) << 2) | ((wall ? 0 : 1) << 1) | wall;
+    }
+    routed_for_ = T;
 }
 
 // ------------------------------------------------------------------ one pair
 
-inline __attribute__((always_inline)) void Engine::compute_disk_pair(ContactHistory& c, ContactForce& f, ContactGeometry& g) const {
-    const Body& b1 = body_[c.i];
-    const Body& b2 = body_[c.j];
+inline __attribute__((always_inline)) bool Engine::compute_disk_pair(std::size_t p, ContactForce& f, ContactGeometry& g) {
+    const PairKey key = key_[p];
+    const Body& b1 = body_[key.i];
+    const Body& b2 = body_[key.j];
     const double dx = b2.x - b1.x, dy = b2.y - b1.y;
     const double r1 = b1.r, r2 = b2.r;
+    uint8_t& flag = flag_[p];
     bool is_new = false;
-    if (!c.real) {
+    if (!(flag & kReal)) {
         const double D = r1 + r2;  // [3.1]: the test is D^2 - |d|^2 < 0, not overlap >= 0
-        if (D * D - (dx * dx + dy * dy) < 0) { f.active = false; return; }
+        if (D * D - (dx * dx + dy * dy) < 0) { f.active = false; return false; }
         is_new = true;
-        c.real = true;
-        c.iter_made_real = iter_;
+    }
+    ContactState& c = state_[p];
+    if (is_new) {
+        flag |= kReal;
+        made_real_[p] = iter_;
         const PairStiffness k = pair_stiffness(model_.kn, model_.ks, r1, r2);  // [5.1]
         c.kn = k.kn;
         c.ks = k.ks;
-        c.tan_phi = tan_phi_;
-        c.kr = rolling_stiffness(model_.kn, model_.b, r1, r2);
     }
     // geometry [3.2]
     const double L = std::sqrt(dx * dx + dy * dy);
@@ -292,29 +342,28 @@ inline __attribute__((always_inline)) void Engine::compute_disk_pair(ContactHist
     double bending = 0.0;
     if (rotation_ == Rotation::Quaternion) {
         if (is_new) {
-            c.q10w = b1.qw; c.q10z = b1.qz; c.q20w = b2.qw; c.q20z = b2.qz;
+            c.q10w = b1.o0; c.q10z = b1.o1; c.q20w = b2.o0; c.q20z = b2.o1;
         } else {
-            bending = relative_rotation(b1.qw, b1.qz, c.q10w, c.q10z, b2.qw, b2.qz, c.q20w, c.q20z);
+            bending = relative_rotation(b1.o0, b1.o1, c.q10w, c.q10z, b2.o0, b2.o1, c.q20w, c.q20z);
         }
     } else if (is_new) {
-        c.q10z = b1.theta;
-        c.q20z = b2.theta;
+        c.q10z = b1.o0;
+        c.q20z = b2.o0;
     } else {
-        bending = (b1.theta - c.q10z) - (b2.theta - c.q20z);
+        bending = (b1.o0 - c.q10z) - (b2.o0 - c.q20z);
         if (bending > M_PI || bending < -M_PI) bending = std::remainder(bending, 2.0 * M_PI);
     }
-    // law [6.1]
-    Vec2 fs{c.fsx, c.fsy};
-    if (c.iter_made_real == iter_) fs = {0.0, 0.0};
+    // law [6.1]; a contact formed in this step starts with no shear force
+    Vec2 fs = is_new ? Vec2{0.0, 0.0} : Vec2{c.fsx, c.fsy};
     const double fn = normal_force(c.kn, pen);
     if (-fn > 0) {  // separated: the contact ends, its history is lost, no force this step
-        c.real = false;
+        flag &= uint8_t(~kReal);
         c.fsx = c.fsy = 0.0;
         f.active = false;
-        return;
+        return false;
     }
     fs = rotate_shear(fs, o);
-    fs = tangential_update(fs, c.ks, dus, fn, c.tan_phi);
+    fs = tangential_update(fs, c.ks, dus, fn, tan_phi_);
     c.fsx = fs.x;
     c.fsy = fs.y;
     const double fx = -(fn * n.x) - fs.x, fy = -(fn * n.y) - fs.y;
@@ -324,28 +373,32 @@ inline __attribute__((always_inline)) void Engine::compute_disk_pair(ContactHist
     f.fy = fy;
     f.t1 = a1x * fy - a1y * fx;
     f.t2 = -(a2x * fy - a2y * fx);
-    f.mz = rolling_moment(c.kr, bending);
+    f.mz = rolling_moment(rolling_stiffness(model_.kn, model_.b, r1, r2), bending);
     f.active = true;
     g = ContactGeometry{pen, n.x, n.y, cpx, cpy, fn, bending};
+    return true;
 }
 
-inline __attribute__((always_inline)) void Engine::compute_wall_pair(ContactHistory& c, ContactForce& f, ContactGeometry& g) const {
-    const Body& b = body_[c.i];
-    const Wall& W = walls_[c.j - n_disks()];
+inline __attribute__((always_inline)) bool Engine::compute_wall_pair(std::size_t p, ContactForce& f, ContactGeometry& g) {
+    const PairKey key = key_[p];
+    const Body& b = body_[key.i];
+    const Wall& W = walls_[key.j - n_disks()];
     const int ax = W.axis;
     const double p2 = ax == 0 ? b.x : b.y;
     const double r = b.r;
     const double dist = (p2 + 0.0) - W.pos;  // [4]
+    uint8_t& flag = flag_[p];
     bool is_new = false;
-    if (!c.real) {
-        if (std::fabs(dist) > r) { f.active = false; return; }
+    if (!(flag & kReal)) {
+        if (std::fabs(dist) > r) { f.active = false; return false; }
         is_new = true;
-        c.real = true;
-        c.iter_made_real = iter_;
+    }
+    ContactState& c = state_[p];
+    if (is_new) {
+        flag |= kReal;
+        made_real_[p] = iter_;
         c.kn = model_.kn;  // [5.2]: constant springs, frictionless
         c.ks = model_.ks;
-        c.tan_phi = 0.0;
-        c.kr = 0.0;
         c.fsx = c.fsy = 0.0;
     }
     const double sgn = dist > 0 ? 1.0 : -1.0;
@@ -359,71 +412,75 @@ inline __attribute__((always_inline)) void Engine::compute_wall_pair(ContactHist
     const Vec2 dus = shear_increment(u, n, dyn_.dt);
     // law [6.2]
     if (pen < 0) {
-        c.real = false;
+        flag &= uint8_t(~kReal);
         c.fsx = c.fsy = 0.0;
         f.active = false;
-        return;
+        return false;
     }
     const double fn = c.kn * std::max(pen, 0.0);
     const Vec2 N{fn * n.x, fn * n.y};
     Vec2 fs = rotate_shear({c.fsx, c.fsy}, o);
-    fs = tangential_update_wall(fs, c.ks, dus, N, c.tan_phi);
+    fs = tangential_update_wall(fs, c.ks, dus, N, 0.0);
     c.fsx = fs.x;
     c.fsy = fs.y;
     const double fx = -N.x - fs.x, fy = -N.y - fs.y;
     const double tw = (r - 0.5 * pen) * (n.x * fy - n.y * fx);
     f = ContactForce{fx, fy, tw, tw, 0.0, true};
     g = ContactGeometry{pen, n.x, n.y, cpx, cpy, fn, 0.0};
+    return true;
 }
 
 // ------------------------------------------------------------------ forces and motion
 
-template <bool Record>
-void Engine::pairs_and_sums_sequential() {
-    // one pass on one thread: each pair's force goes to its bodies as soon as it is known.
-    // Every body still receives its contributions in ascending pair index, the order YADE sums
-    // them in, so this is the same arithmetic as computing all pairs and then summing; it saves
-    // writing and re-reading every pair's force, and the geometry kept for snapshots is written
-    // only when a snapshot can follow (Record).
+template <bool Record, bool Routed>
+void Engine::pairs(std::size_t p0, std::size_t p1) {
+    // one pass over the candidates [p0, p1): each pair's force goes to its bodies as soon as it
+    // is known, in ascending pair index per body, the order YADE sums them in. Routed (more
+    // than one thread): a body summed in the gather gets nothing here, the pair's force is
+    // stored for it instead. The geometry kept for snapshots is written only when a snapshot
+    // can follow (Record).
     const int n = n_disks();
-    std::fill(fx_.begin(), fx_.end(), 0.0);
-    std::fill(fy_.begin(), fy_.end(), 0.0);
-    std::fill(t_.begin(), t_.end(), 0.0);
-    for (Wall& W : walls_) W.fx = W.fy = W.t = 0.0;
     ContactForce f_scratch;
     ContactGeometry g_scratch;
-    const std::size_t nc = hist_.size();
-    for (std::size_t p = 0; p < nc; ++p) {
-        ContactHistory& h = hist_[p];
-        ContactForce& c = Record ? force_[p] : f_scratch;
+    for (std::size_t p = p0; p < p1; ++p) {
+        const PairKey k = key_[p];
+        const uint8_t route = Routed ? uint8_t(flag_[p] & (kGatherI | kGatherJ)) : uint8_t(0);
+        ContactForce& c = (Record || route) ? force_[p] : f_scratch;
         ContactGeometry& g = Record ? geom_[p] : g_scratch;
-        const int i = h.i, j = h.j;
+        const int i = k.i, j = k.j;
         if (j < n) {
-            compute_disk_pair(h, c, g);
-            if (!c.active) continue;
-            fx_[i] += c.fx; fy_[i] += c.fy; t_[i] += c.t1;
-            fx_[j] += -c.fx; fy_[j] += -c.fy; t_[j] += c.t2;
-            t_[i] += -c.mz;
-            t_[j] += c.mz;
+            if (!compute_disk_pair(p, c, g)) continue;
+            if (!(route & kGatherI)) {
+                Load& L = load_[i];
+                L.fx += c.fx; L.fy += c.fy; L.t += c.t1;
+                L.t += -c.mz;
+            }
+            if (!(route & kGatherJ)) {
+                Load& L = load_[j];
+                L.fx += -c.fx; L.fy += -c.fy; L.t += c.t2;
+                L.t += c.mz;
+            }
         } else {
-            compute_wall_pair(h, c, g);
-            if (!c.active) continue;
-            Wall& W = walls_[j - n];
-            W.fx += c.fx; W.fy += c.fy; W.t += c.t1;
-            fx_[i] += -c.fx; fy_[i] += -c.fy; t_[i] += c.t2;
+            if (!compute_wall_pair(p, c, g)) continue;
+            if (!Routed) {
+                Wall& W = walls_[j - n];
+                W.fx += c.fx; W.fy += c.fy; W.t += c.t1;
+            }
+            if (!(route & kGatherI)) {
+                Load& L = load_[i];
+                L.fx += -c.fx; L.fy += -c.fy; L.t += c.t2;
+            }
         }
     }
 }
 
-void Engine::accumulate() {
-    // more than one thread: every body sums its own pairs, in ascending pair index
+void Engine::gather(int g0, int g1) {
+    // the bodies routed to the gather: every pair's stored force, in ascending pair index
     const int n = n_disks();
-    const int nb = n + n_walls();
-#pragma omp parallel for schedule(static)
-    for (int b = 0; b < nb; ++b) {
+    for (int g = g0; g < g1; ++g) {
         double fx = 0.0, fy = 0.0, t = 0.0;
-        for (int32_t k = inc_start_[b]; k < inc_start_[b + 1]; ++k) {
-            const int64_t e = inc_[k];
+        for (int32_t k = gather_start_[g]; k < gather_start_[g + 1]; ++k) {
+            const int64_t e = gather_list_[k];
             const ContactForce& c = force_[e >> 2];
             if (!c.active) continue;
             if (!(e & 2)) {  // YADE's body 1
@@ -434,77 +491,98 @@ void Engine::accumulate() {
                 if (!(e & 1)) t += c.mz;
             }
         }
-        if (b < n) { fx_[b] = fx; fy_[b] = fy; t_[b] = t; }
-        else { Wall& W = walls_[b - n]; W.fx = fx; W.fy = fy; W.t = t; }
+        const int body = gather_id_[g];
+        if (body >= n) {
+            Wall& W = walls_[body - n];
+            W.fx = fx; W.fy = fy; W.t = t;
+        } else {
+            Load& L = load_[body];
+            L.fx = fx; L.fy = fy; L.t = t;
+        }
     }
 }
 
-void Engine::integrate() {
-    const int n = n_disks();
+double Engine::integrate(int lo, int hi) {
     const double dt = dyn_.dt, delta = dyn_.damping, g = -dyn_.gravity;
     const bool dg = dyn_.damp_gravity;
     const bool have_ref = xref_.size() == body_.size();
-    double d2max = max_disp2_;
-#pragma omp parallel for schedule(static) reduction(max : d2max)
-    for (int k = 0; k < n; ++k) {
+    double d2max = 0.0;
+    for (int k = lo; k < hi; ++k) {
         Body& b = body_[k];
+        const Load& L = load_[k];
         const uint8_t bl = blocked_[k];
-        if (!(bl & 1)) b.vx = velocity_update(b.vx, fx_[k], m_[k], 0.0, dt, delta, dg);
-        if (!(bl & 2)) b.vy = velocity_update(b.vy, fy_[k], m_[k], g, dt, delta, dg);
+        if (!(bl & 1)) b.vx = velocity_update(b.vx, L.fx, m_[k], 0.0, dt, delta, dg);
+        if (!(bl & 2)) b.vy = velocity_update(b.vy, L.fy, m_[k], g, dt, delta, dg);
         if (!(bl & 4)) {
-            const double alpha = damped(t_[k] / inertia_[k], b.w, dt, delta);
+            const double alpha = damped(L.t / inertia_[k], b.w, dt, delta);
             b.w = b.w + dt * alpha;
         }
         b.x = b.x + b.vx * dt;
         b.y = b.y + b.vy * dt;
         if (rotation_ == Rotation::Angle) {
-            b.theta = b.theta + b.w * dt;
+            b.o0 = b.o0 + b.w * dt;
         } else {
-        double qw = b.qw, qz = b.qz;
-        const double w = b.w;
-        if (w * w != 0) {
-            const double aw = std::sqrt(w * w);
-            const double e = w / aw;
-            const double h = 0.5 * (aw * dt);
-            const double pw = std::cos(h), pz = std::sin(h) * e;
-            const double nw = pw * qw - pz * qz, nz = pw * qz + pz * qw;
-            qw = nw;
-            qz = nz;
-        }
-        const double q2 = qw * qw + qz * qz;
-        if (q2 > 0) {
-            const double s = std::sqrt(q2);
-            qw = qw / s;
-            qz = qz / s;
-        }
-        b.qw = qw;
-        b.qz = qz;
+            double qw = b.o0, qz = b.o1;
+            const double w = b.w;
+            if (w * w != 0) {
+                const double aw = std::sqrt(w * w);
+                const double e = w / aw;
+                const double h = 0.5 * (aw * dt);
+                const double pw = std::cos(h), pz = std::sin(h) * e;
+                const double nw = pw * qw - pz * qz, nz = pw * qz + pz * qw;
+                qw = nw;
+                qz = nz;
+            }
+            const double q2 = qw * qw + qz * qz;
+            if (q2 > 0) {
+                const double s = std::sqrt(q2);
+                qw = qw / s;
+                qz = qz / s;
+            }
+            b.o0 = qw;
+            b.o1 = qz;
         }
         if (have_ref) {
             const double dx = b.x - xref_[k], dy = b.y - yref_[k];
             d2max = std::max(d2max, dx * dx + dy * dy);
         }
     }
-    max_disp2_ = d2max;
-    for (Wall& W : walls_) W.pos = W.pos + (W.axis == 0 ? W.vx : W.vy) * dt;
+    return d2max;
 }
 
 void Engine::step(bool record) {
     if (must_rebuild()) rebuild();
     const int n = n_disks();
+    const std::size_t np = key_.size();
+    double d2max = max_disp2_;
     if (threads_ == 1) {
-        if (record) pairs_and_sums_sequential<true>();
-        else pairs_and_sums_sequential<false>();
+        std::fill(load_.begin(), load_.end(), Load{});
+        for (Wall& W : walls_) W.fx = W.fy = W.t = 0.0;
+        if (record) pairs<true, false>(0, np);
+        else pairs<false, false>(0, np);
+        d2max = std::max(d2max, integrate(0, n));
     } else {
-        const int64_t nc = int64_t(hist_.size());
-#pragma omp parallel for schedule(static)
-        for (int64_t p = 0; p < nc; ++p) {
-            if (hist_[p].j < n) compute_disk_pair(hist_[p], force_[p], geom_[p]);
-            else compute_wall_pair(hist_[p], force_[p], geom_[p]);
+        if (routed_for_ != threads_) route();
+        const int T = threads_;
+        // one parallel region per step: the pair pass over the thread's own candidates, one
+        // barrier, then the gather of the bodies routed to it and the integration of its disks
+#pragma omp parallel num_threads(T) reduction(max : d2max)
+        {
+            int t = 0;
+#ifdef _OPENMP
+            t = omp_get_thread_num();
+#endif
+            std::fill(load_.begin() + lo_[t], load_.begin() + lo_[t + 1], Load{});
+            if (record) pairs<true, true>(seg_[t], seg_[t + 1]);
+            else pairs<false, true>(seg_[t], seg_[t + 1]);
+#pragma omp barrier
+            gather(gdisk_[t], gdisk_[t + 1]);
+            if (t == 0) gather(gdisk_[T], int(gather_start_.size()) - 1);
+            d2max = std::max(d2max, integrate(lo_[t], lo_[t + 1]));
         }
-        accumulate();
     }
-    integrate();
+    max_disp2_ = d2max;
+    for (Wall& W : walls_) W.pos = W.pos + (W.axis == 0 ? W.vx : W.vy) * dyn_.dt;
     for (const Servo& S : servos_) {
         if ((iter_ - S.iter0) % S.period != 0) continue;
         Wall& W = walls_[S.wall - n];
@@ -524,11 +602,11 @@ void Engine::step(bool record) {
 
 double Engine::elastic_energy() const {
     double e = 0.0;
-    for (std::size_t p = 0; p < hist_.size(); ++p) {
-        const ContactHistory& c = hist_[p];
-        if (!c.real || !force_[p].active) continue;
+    for (std::size_t p = 0; p < key_.size(); ++p) {
+        if (!(flag_[p] & kReal) || !force_[p].active) continue;
+        const ContactState& c = state_[p];
         const ContactGeometry& g = geom_[p];
-        e += normal_energy(c.kn, g.pen) + tangential_energy(c.ks, {c.fsx, c.fsy}) + rolling_energy(c.kr, g.bending);
+        e += normal_energy(c.kn, g.pen) + tangential_energy(c.ks, {c.fsx, c.fsy}) + rolling_energy(pair_kr(p), g.bending);
     }
     return e;
 }

@@ -6,9 +6,15 @@
 // damping, gravity damped or spared); move kinematic walls; run the wall servos. Forces are
 // summed per body in the same (min id, max id) order YADE uses with loopOnSortedInteractions,
 // whatever the thread count, so results do not depend on threads and can match YADE bit for bit.
-// On one thread the pair visit and the sums are one pass (each force goes to its bodies as
-// soon as it is known), and each pair's force and geometry are kept only in the last step of
-// a run() call, the only step a snapshot or checkpoint can follow.
+// The pair visit and the sums are one pass (each force goes to its bodies as soon as it is
+// known), and each pair's force and geometry are kept only in the last step of a run() call,
+// the only step a snapshot or checkpoint can follow. On T threads the step is one parallel
+// region: each thread visits the candidates of its own range of disk ids and sums its own
+// disks at once; the few disks that a candidate of another range touches (and the walls) are
+// summed after one barrier from the stored forces of their pairs, in the same order (route()).
+//
+// Memory layout: the pass reads, for every candidate, an 8-byte key and a flag byte; the
+// 80-byte contact state only for pairs that touch; and the two 64-byte bodies.
 //
 // Bodies: disks have ids 0..n_disks-1 (added once), walls follow in the order they are added.
 // Units: SI. Angles of disks are held as unit quaternions (w, z) about the z axis.
@@ -39,14 +45,28 @@ struct Dynamics {
     bool damp_gravity = false;  //!< true: damping acts on the whole force; false: spares gravity
 };
 
-//! The hot state of a disk, one cache line: what a pair reads of each of its two disks.
-struct Body {
+//! The hot state of a disk, one cache line: what a pair reads of each of its two disks, and
+//! what the integrator updates. Only the orientation form the engine steps is here (see Rotation).
+struct alignas(64) Body {
     double x = 0, y = 0;     //!< centre [m]
     double vx = 0, vy = 0;   //!< velocity at the half step [m/s]
     double w = 0;            //!< angular velocity at the half step [rad/s]
-    double qw = 1, qz = 0;   //!< orientation: unit quaternion about z (quaternion rotation)
     double r = 0;            //!< radius [m]
-    double theta = 0;        //!< orientation: accumulated angle [rad] (angle rotation)
+    //! orientation in the form the engine steps: quaternion rotation (o0, o1) = (qw, qz), the
+    //! unit quaternion about z; angle rotation o0 = the accumulated angle [rad], o1 unused (0)
+    double o0 = 1, o1 = 0;
+};
+
+//! The orientation form a disk is not stepped in, as last set (set_disk, a checkpoint): never
+//! read by a step, kept so that snapshots and checkpoints carry what they always carried.
+struct IdleOrientation {
+    double qw = 1, qz = 0;  //!< quaternion (angle rotation: as set, not advanced)
+    double theta = 0;       //!< angle [rad] (quaternion rotation: as set, not advanced)
+};
+
+//! What the contacts push a disk with in the last step: force [N] and torque [N*m].
+struct Load {
+    double fx = 0, fy = 0, t = 0;
 };
 
 //! How orientations and relative rotations are computed. Quaternion: YADE's arithmetic, one
@@ -56,23 +76,35 @@ struct Body {
 //! it: the same discretisation with other roundoff, and no sin, cos, atan2 or sqrt in it.
 enum class Rotation { Quaternion, Angle };
 
-//! One candidate pair and, when real, its contact history. For a disk-disk pair i < j are the
-//! two disks (YADE's body 1, body 2); for a wall pair i is the disk and j the wall's id, and
-//! YADE's body 1 is the wall (the normal points from the wall to the disk).
-struct ContactHistory {
+//! One candidate pair: the hot loop reads this for every candidate, and the contact's state
+//! only when the pair is real or touches. For a disk-disk pair i < j are the two disks (YADE's
+//! body 1, body 2); for a wall pair i is the disk and j the wall's id, and YADE's body 1 is the
+//! wall (the normal points from the wall to the disk).
+struct PairKey {
     int32_t i = 0, j = 0;
-    int64_t iter_made_real = -1;
-    double kn = 0, ks = 0, tan_phi = 0, kr = 0;     //!< fixed at creation [N/m, N/m, -, N*m/rad]
+};
+
+//! Bits of a candidate's flag byte.
+enum PairFlag : uint8_t {
+    kReal = 1,     //!< the pair has touched and not separated since (it has a contact state)
+    kGatherI = 2,  //!< more than one thread: body i sums this pair's force in the gather, not at once
+    kGatherJ = 4,  //!< the same for body j (a disk on another thread's range's edge, or a wall)
+};
+
+//! The history of a real contact, read and written every step. What is constant per pair
+//! type (tan(phi): tan_phi of the model for disk pairs, 0 for walls) or a function of the radii
+//! alone (kr = kn*(b*d_min)^2) is not stored: Engine::pair_tan_phi and Engine::pair_kr give it.
+struct ContactState {
     double fsx = 0, fsy = 0;                        //!< shear spring force [N]
     double nox = 0, noy = 0;                        //!< normal at the previous step
     //! orientations at creation (rolling reference): quaternions (w, z), or in angle
     //! rotation the two angles in q10z and q20z
     double q10w = 1, q10z = 0, q20w = 1, q20z = 0;
-    bool real = false;                              //!< the pair has touched and not separated since
+    double kn = 0, ks = 0;                          //!< springs fixed at creation [N/m]
 };
 
 //! What a pair contributes to its two bodies in the last step of the last run() (read by the
-//! snapshots, and by the force sums on more than one thread).
+//! snapshots, and by the gather of bodies summed after the pair pass on more than one thread).
 struct ContactForce {
     double fx = 0, fy = 0;  //!< force on body 1 [N]
     double t1 = 0, t2 = 0;  //!< torque terms of the force on body 1 and body 2 [N*m]
@@ -147,16 +179,33 @@ public:
     double skin() const { return skin_; }
     Rotation rotation() const { return rotation_; }
     int64_t rebuilds() const { return rebuilds_; }
-    std::size_t n_candidates() const { return hist_.size(); }
+    std::size_t n_candidates() const { return key_.size(); }
     double elastic_energy() const;
+    //! a disk's orientation in both forms: the stepped one from its Body, the other as last set
+    double disk_qw(int k) const { return rotation_ == Rotation::Quaternion ? body_[k].o0 : idle_[k].qw; }
+    double disk_qz(int k) const { return rotation_ == Rotation::Quaternion ? body_[k].o1 : idle_[k].qz; }
+    double disk_theta(int k) const { return rotation_ == Rotation::Angle ? body_[k].o0 : idle_[k].theta; }
+    //! candidate p's friction coefficient tan(phi) [-] and rolling stiffness [N*m/rad]
+    double pair_tan_phi(std::size_t p) const { return key_[p].j < n_disks() ? tan_phi_ : 0.0; }
+    double pair_kr(std::size_t p) const {
+        const PairKey k = key_[p];
+        return k.j < n_disks() ? rolling_stiffness(model_.kn, model_.b, body_[k.i].r, body_[k.j].r) : 0.0;
+    }
 
     // everything, for snapshots and checkpoints (public on purpose: the bindings copy it)
     std::vector<Body> body_;
-    std::vector<double> m_, inertia_, fx_, fy_, t_;
+    std::vector<IdleOrientation> idle_;
+    std::vector<double> m_, inertia_;
+    std::vector<Load> load_;
     std::vector<uint8_t> blocked_;  //!< bit 1: x, 2: y, 4: rotation
     std::vector<Wall> walls_;
-    // candidate pairs, sorted by (i, j); the three arrays run in parallel
-    std::vector<ContactHistory> hist_;
+    // candidate pairs, sorted by (i, j); the arrays run in parallel. state_, made_real_ mean
+    // something only for real pairs, force_ and geom_ only for real pairs after a run() (its
+    // last step writes them)
+    std::vector<PairKey> key_;
+    std::vector<uint8_t> flag_;          //!< PairFlag bits
+    std::vector<ContactState> state_;
+    std::vector<int64_t> made_real_;     //!< the step the contact formed in
     std::vector<ContactForce> force_;
     std::vector<ContactGeometry> geom_;
     int64_t iter_ = 0;
@@ -169,13 +218,14 @@ public:
 private:
     // record: keep each pair's force and geometry for snapshots; run() asks it of its last step only
     void step(bool record);
-    template <bool Record> void pairs_and_sums_sequential();
+    template <bool Record, bool Routed> void pairs(std::size_t p0, std::size_t p1);
+    void gather(int g0, int g1);
     void rebuild();
+    void route();
     bool must_rebuild() const;
-    inline void compute_disk_pair(ContactHistory& h, ContactForce& f, ContactGeometry& g) const;
-    inline void compute_wall_pair(ContactHistory& h, ContactForce& f, ContactGeometry& g) const;
-    void accumulate();
-    void integrate();
+    inline bool compute_disk_pair(std::size_t p, ContactForce& f, ContactGeometry& g);
+    inline bool compute_wall_pair(std::size_t p, ContactForce& f, ContactGeometry& g);
+    double integrate(int lo, int hi);  //!< returns the largest squared displacement since the rebuild
 
     ContactModel model_;
     Dynamics dyn_;
@@ -187,9 +237,26 @@ private:
     int64_t rebuilds_ = 0;
     std::vector<double> xref_, yref_, wref_;
     double max_disp2_ = 0.0;  //!< largest squared displacement of a disk since the list was built
-    //! per body (disks then walls): its pairs in ascending pair index, as (index << 2) | (is body 2 << 1) | is wall pair
-    std::vector<int32_t> inc_start_;
-    std::vector<int64_t> inc_;
+
+    // the rebuild's buffers, kept between rebuilds
+    std::vector<int32_t> cell_head_, cell_next_;
+    std::vector<std::vector<PairKey>> fresh_parts_;
+    std::vector<PairKey> fresh_, key_next_;
+    std::vector<uint8_t> flag_next_;
+    std::vector<ContactState> state_next_;
+    std::vector<int64_t> made_next_;
+
+    // more than one thread (route()): thread t owns the disks [lo_[t], lo_[t+1]) and the
+    // candidates [seg_[t], seg_[t+1]) (those whose i it owns). A disk is summed in the gather
+    // when a candidate of another thread touches it (a disk j of a pair whose i another thread
+    // owns), a wall always; each gathered body's candidates in ascending index, as
+    // (index << 2) | (is YADE's body 2 << 1) | is a wall pair. Gathered disks are numbered by
+    // id, so thread t gathers [gdisk_[t], gdisk_[t+1]); the walls come after them (thread 0).
+    int routed_for_ = 0;  //!< the thread count route() last ran for; 0: not routed
+    std::vector<int> lo_, gdisk_;
+    std::vector<std::size_t> seg_;
+    std::vector<int32_t> gather_body_, gather_id_, gather_start_;  //!< body -> gather index (-1: none), and back
+    std::vector<int64_t> gather_list_;
 };
 
 }  // namespace rollpack

@@ -239,7 +239,7 @@ def run_bench(bench, tmp_path, monkeypatch, lammps=True):
     walls = {1000: 100.0, 5000: 100.0 * 5 ** 1.2, 20000: 3600.0}
     calls = []
     monkeypatch.setattr(bench, "native_version", lambda: "test")
-    monkeypatch.setattr(bench, "run_record", lambda n, keep, v: dict(
+    monkeypatch.setattr(bench, "run_record", lambda n, keep, v, threads=1: dict(
         summary=summary(n, walls[n]), folder=f"pack-n{n}", stale=False,
         run=dict(load_start="0.10 0.1 0.1", load_end="0.20 0.1 0.1", maxrss_kb=70 * 1024)))
     monkeypatch.setattr(bench, "lammps_available", lambda: lammps)
@@ -271,7 +271,8 @@ def run_bench(bench, tmp_path, monkeypatch, lammps=True):
     monkeypatch.setattr(bench, "measure_lammps", measure_lammps)
     monkeypatch.setattr(os, "getloadavg", lambda: (0.1, 0.1, 0.1))
     out = tmp_path / "out"
-    assert bench.main(["--sizes", "1000,5000,20000", "--throughput-sizes", "5000,20000", "--out", str(out)]) == 0
+    assert bench.main(["--sizes", "1000,5000,20000", "--throughput-sizes", "5000,20000", "--scaling-sizes", "none",
+                       "--out", str(out)]) == 0
     return (out / "RESULTS.md").read_text(), pd.read_csv(out / "results.csv"), calls
 
 
@@ -305,6 +306,9 @@ def test_report_from_stand_in_measurements(bench, tmp_path, monkeypatch):
     assert paper["hours"] == pytest.approx(13.75, rel=1e-9)
     assert paper["core_hours"] == pytest.approx(21.0, rel=1e-9)
     assert "**13.8 h**" in md
+    # or one 2-thread job at a time: 21 runs of 3600 s / 1.5 = 40 min: 14.0 h, slower here
+    assert paper["hours_2threads_one_job"] == pytest.approx(14.0, rel=1e-9)
+    assert "**14.0 h** (slower than two one-thread jobs at once)" in md
     # 6: the kr pass and the skins
     assert "1.50x faster" in md
     assert "YADE: collider Verlet distance" in md and "native: neighbour skin" in md
@@ -325,3 +329,46 @@ def test_report_without_lammps_says_so(bench, tmp_path, monkeypatch):
     assert "LAMMPS was not measured" in md
     assert "| 20000 | 20 | 1 | 2 | not measured | 20.0 | 10.0 | - |" in md
     assert not any(c[0] == "lammps" for c in calls)
+
+
+def test_a_tiled_packing_repeats_the_state_without_new_overlaps(convert):
+    """Tiling (section 7) copies the packing into a box as many times larger: every copy is the
+    state shifted by whole box widths and heights, the walls enclose all copies, and no disk
+    of one copy overlaps a disk of another (copies meet where their walls were)."""
+    s = small_state()
+    t = convert.tile(s, 10)
+    n = len(s["x"])
+    copies = len(t["x"]) // n
+    assert len(t["x"]) == copies * n and copies * n >= 10 and (copies - 1) * n < 10
+    w, h = s["walls"]["right"] - s["walls"]["left"], s["walls"]["top"] - s["walls"]["bottom"]
+    for c in range(copies):
+        sl = slice(c * n, (c + 1) * n)
+        dx, dy = t["x"][sl] - s["x"], t["y"][sl] - s["y"]
+        assert np.allclose(dx / w, np.round(dx / w)) and np.allclose(dy / h, np.round(dy / h))
+        for k in ("radius", "angle", "vx", "vy", "omega"):
+            assert np.array_equal(t[k][sl], s[k])
+    W = t["walls"]
+    assert np.all(t["x"] - t["radius"] >= W["left"]) and np.all(t["x"] + t["radius"] <= W["right"])
+    assert np.all(t["y"] - t["radius"] >= W["bottom"]) and np.all(t["y"] + t["radius"] <= W["top"])
+    copy = np.repeat(np.arange(copies), n)
+    d = np.hypot(t["x"][:, None] - t["x"][None], t["y"][:, None] - t["y"][None])
+    gap = d - (t["radius"][:, None] + t["radius"][None])
+    other = copy[:, None] != copy[None]
+    assert np.all(gap[other] >= -1e-15)
+    with pytest.raises(ValueError, match="top wall"):
+        convert.tile(dict(s, walls={k: v for k, v in s["walls"].items() if k != "top"}), 10)
+
+
+def test_scaling_section_rates_and_bytes_per_disk(bench):
+    """Section 7 from stand-in measurements: 1000 disks in 1 s for 1000 steps is 1 M
+    particle-steps/s; 2 threads in 0.8 s is 0.625 M per core (1.25x one thread); RSS 100 MB at
+    1000 disks and 1100 MB at 1,001,000 disks is 1000 bytes per added disk."""
+    def res(n, steps, wall, threads, rss_mb):
+        return dict(n=n, steps=steps, wall=wall, threads=threads, peak_rss_kb=rss_mb * 1e6 / 1024, contacts=n)
+    sc = {1000: {"j1": [res(1000, 1000, 1.0, 1, 100)], "j2": [res(1000, 1000, 0.8, 2, 101)]},
+          1001000: {"j1": [res(1001000, 1000, 1001.0, 1, 1100)], "j2": [res(1001000, 1000, 800.8, 2, 1101)]}}
+    md, rows = bench.section_scaling(sc, 1000)
+    text = "\n".join(md)
+    assert "| 1000 | 1000 | 1 | 0.625 | 1.25 | 100 | – |" in text
+    assert "| 1001000 | 1001000 | 1 | 0.625 | 1.25 | 1100 | 1000 |" in text
+    assert bench.section_scaling({}, 1000) == ([], [])
