@@ -503,51 +503,84 @@ void Engine::gather(int g0, int g1) {
 }
 
 double Engine::integrate(int lo, int hi) {
+    // leapfrog with Cundall's local damping [9]. In angle rotation two disks at a time, lane
+    // by lane with the very expressions of the one-disk form below: two independent chains of
+    // divisions in one stream of instructions, which one disk at a time leaves waiting.
     const double dt = dyn_.dt, delta = dyn_.damping, g = -dyn_.gravity;
     const bool dg = dyn_.damp_gravity;
     const bool have_ref = xref_.size() == body_.size();
     double d2max = 0.0;
-    for (int k = lo; k < hi; ++k) {
-        Body& b = body_[k];
-        const Load& L = load_[k];
-        const uint8_t bl = blocked_[k];
-        if (!(bl & 1)) b.vx = velocity_update(b.vx, L.fx, m_[k], 0.0, dt, delta, dg);
-        if (!(bl & 2)) b.vy = velocity_update(b.vy, L.fy, m_[k], g, dt, delta, dg);
-        if (!(bl & 4)) {
-            const double alpha = damped(L.t / inertia_[k], b.w, dt, delta);
-            b.w = b.w + dt * alpha;
-        }
-        b.x = b.x + b.vx * dt;
-        b.y = b.y + b.vy * dt;
-        if (rotation_ == Rotation::Angle) {
-            b.o0 = b.o0 + b.w * dt;
-        } else {
-            double qw = b.o0, qz = b.o1;
-            const double w = b.w;
-            if (w * w != 0) {
-                const double aw = std::sqrt(w * w);
-                const double e = w / aw;
-                const double h = 0.5 * (aw * dt);
-                const double pw = std::cos(h), pz = std::sin(h) * e;
-                const double nw = pw * qw - pz * qz, nz = pw * qz + pz * qw;
-                qw = nw;
-                qz = nz;
+    int k = lo;
+    if (rotation_ == Rotation::Angle) {
+        for (; k + 1 < hi; k += 2) {
+            if ((blocked_[k] | blocked_[k + 1]) != 0) {
+                d2max = std::max(d2max, integrate_one(k, dt, delta, g, dg, have_ref));
+                d2max = std::max(d2max, integrate_one(k + 1, dt, delta, g, dg, have_ref));
+                continue;
             }
-            const double q2 = qw * qw + qz * qz;
-            if (q2 > 0) {
-                const double s = std::sqrt(q2);
-                qw = qw / s;
-                qz = qz / s;
+            double vx[2], vy[2], w[2];
+            for (int l = 0; l < 2; ++l) {
+                const Body& b = body_[k + l];
+                const Load& L = load_[k + l];
+                vx[l] = velocity_update(b.vx, L.fx, m_[k + l], 0.0, dt, delta, dg);
+                vy[l] = velocity_update(b.vy, L.fy, m_[k + l], g, dt, delta, dg);
+                w[l] = b.w + dt * damped(L.t / inertia_[k + l], b.w, dt, delta);
             }
-            b.o0 = qw;
-            b.o1 = qz;
-        }
-        if (have_ref) {
-            const double dx = b.x - xref_[k], dy = b.y - yref_[k];
-            d2max = std::max(d2max, dx * dx + dy * dy);
+            for (int l = 0; l < 2; ++l) {
+                Body& b = body_[k + l];
+                b.vx = vx[l]; b.vy = vy[l]; b.w = w[l];
+                b.x = b.x + b.vx * dt;
+                b.y = b.y + b.vy * dt;
+                b.o0 = b.o0 + b.w * dt;
+                if (have_ref) {
+                    const double dx = b.x - xref_[k + l], dy = b.y - yref_[k + l];
+                    d2max = std::max(d2max, dx * dx + dy * dy);
+                }
+            }
         }
     }
+    for (; k < hi; ++k) d2max = std::max(d2max, integrate_one(k, dt, delta, g, dg, have_ref));
     return d2max;
+}
+
+inline double Engine::integrate_one(int k, double dt, double delta, double g, bool dg, bool have_ref) {
+    Body& b = body_[k];
+    const Load& L = load_[k];
+    const uint8_t bl = blocked_[k];
+    if (!(bl & 1)) b.vx = velocity_update(b.vx, L.fx, m_[k], 0.0, dt, delta, dg);
+    if (!(bl & 2)) b.vy = velocity_update(b.vy, L.fy, m_[k], g, dt, delta, dg);
+    if (!(bl & 4)) {
+        const double alpha = damped(L.t / inertia_[k], b.w, dt, delta);
+        b.w = b.w + dt * alpha;
+    }
+    b.x = b.x + b.vx * dt;
+    b.y = b.y + b.vy * dt;
+    if (rotation_ == Rotation::Angle) {
+        b.o0 = b.o0 + b.w * dt;
+    } else {
+        double qw = b.o0, qz = b.o1;
+        const double w = b.w;
+        if (w * w != 0) {
+            const double aw = std::sqrt(w * w);
+            const double e = w / aw;
+            const double h = 0.5 * (aw * dt);
+            const double pw = std::cos(h), pz = std::sin(h) * e;
+            const double nw = pw * qw - pz * qz, nz = pw * qz + pz * qw;
+            qw = nw;
+            qz = nz;
+        }
+        const double q2 = qw * qw + qz * qz;
+        if (q2 > 0) {
+            const double s = std::sqrt(q2);
+            qw = qw / s;
+            qz = qz / s;
+        }
+        b.o0 = qw;
+        b.o1 = qz;
+    }
+    if (!have_ref) return 0.0;
+    const double dx = b.x - xref_[k], dy = b.y - yref_[k];
+    return dx * dx + dy * dy;
 }
 
 void Engine::step(bool record) {

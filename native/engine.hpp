@@ -226,6 +226,7 @@ private:
     inline bool compute_disk_pair(std::size_t p, ContactForce& f, ContactGeometry& g);
     inline bool compute_wall_pair(std::size_t p, ContactForce& f, ContactGeometry& g);
     double integrate(int lo, int hi);  //!< returns the largest squared displacement since the rebuild
+    inline double integrate_one(int k, double dt, double delta, double g, bool dg, bool have_ref);
 
     ContactModel model_;
     Dynamics dyn_;
