@@ -255,11 +255,22 @@ void Engine::route() {
     // index. The sums are therefore the ones a single thread makes, whatever the count.
     const int T = threads_, n = n_disks(), nw = n_walls();
     const std::size_t np = key_.size();
+    // cut where the work is halved (thirded, ...): a real contact costs about five times a
+    // candidate that does not touch (bench/BUILDS.md), so each candidate weighs 1 + 4 * real
     lo_.assign(T + 1, n);
     lo_[0] = 0;
-    for (int t = 1; t < T; ++t) {
-        const std::size_t cut = np * std::size_t(t) / std::size_t(T);
-        lo_[t] = std::max(lo_[t - 1], cut < np ? int(key_[cut].i) : n);
+    double total = 0.0;
+    for (std::size_t p = 0; p < np; ++p) total += 1.0 + 4.0 * double(flag_[p] & kReal);
+    {
+        double acc = 0.0;
+        int t = 1;
+        for (std::size_t p = 0; p < np && t < T; ++p) {
+            acc += 1.0 + 4.0 * double(flag_[p] & kReal);
+            while (t < T && acc >= total * double(t) / double(T)) {
+                lo_[t] = std::max(lo_[t - 1], p + 1 < np ? int(key_[p + 1].i) : n);
+                ++t;
+            }
+        }
     }
     seg_.assign(T + 1, np);
     for (int t = 0; t < T; ++t)
