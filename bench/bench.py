@@ -81,7 +81,7 @@ DEFAULT_THROUGHPUT = (5000, 19186)
 #: section 7: packings tiled from the smallest real run, up to a million disks
 DEFAULT_SCALING = (1000, 4000, 16000, 64000, 256000, 1024000)
 #: section 7's particle-steps per measurement, and its least number of timed steps
-SCALING_BUDGET, SCALING_MIN_STEPS, SCALING_WARMUP = 4.0e8, 1000, 100
+SCALING_BUDGET, SCALING_MIN_STEPS, SCALING_WARMUP = 4.0e8, 1000, 500
 QUICK_SIZES = (200, 500)
 #: particle-steps timed per measurement, by engine (about 5 s each on one core); --quick: QUICK_SCALE of it
 BUDGET = {"native": 1.0e8, "yade": 3.0e6, "lammps": 2.0e7}
@@ -632,20 +632,24 @@ def section_scaling(sc: dict | None, source: int) -> tuple:
     base = ns[0]
     for n in ns:
         r1, r2 = median_of(sc[n]["j1"], rate), median_of(sc[n]["j2"], rate)
-        per = (rss[n] - rss[base]) / (n - base) if n != base else None
+        n_of = lambda m: sc[m]["j1"][0].get("n", m)  # noqa: E731  (the tiled packing's own count)
+        per = (rss[n] - rss[base]) / (n_of(n) - n_of(base)) if n != base else None
         contacts = sc[n]["j1"][0].get("contacts")
-        md.append(f"| {n} | {contacts} | {fmt_rate(r1)} | {fmt_rate(r2)} | {2 * r2 / r1:.2f} | {rss[n] / 1e6:.0f} | "
+        n_real = sc[n]["j1"][0].get("n", n)
+        md.append(f"| {n_real} | {contacts} | {fmt_rate(r1)} | {fmt_rate(r2)} | {2 * r2 / r1:.2f} | {rss[n] / 1e6:.0f} | "
                   + (f"{per:.0f} |" if per is not None else "– |"))
         rows.append(dict(section="scaling", n=n, variant="native_1thread", value=r1))
         rows.append(dict(section="scaling", n=n, variant="native_2threads_per_core", value=r2))
         rows.append(dict(section="scaling", n=n, variant="peak_rss_bytes", value=rss[n]))
-    md += ["", f"Each packing is copies of the settled {source}-disk packing side by side and stacked "
-           "(bench/convert.py tile): the same local structure at every N, so what changes with N is the cost of "
-           "memory alone. Bytes per disk: the peak RSS above the smallest packing's, over the disks added "
-           "(the interpreter and numpy are in every process). Contacts re-form in the first step (as in section 1), "
-           "so each packing relaxes a little while it is timed; timed steps: "
-           f"{SCALING_BUDGET:.0e} particle-steps over N, at least {SCALING_MIN_STEPS}, after {SCALING_WARMUP} "
-           "steps of warm-up.", ""]
+    md += ["", f"Each packing is copies of the settled {source}-disk run's final state side by side and stacked, "
+           "each the mirror image of its neighbours across the seam between them, every contact kept with its "
+           "history (bench/convert.py tile): the same local structure at every N, so what changes with N is the "
+           "cost of memory. The seams are not in equilibrium (a disk meets the image of the disk that pressed on the "
+           "wall there, at twice the overlap), so the packing loses some contacts near them before it is timed "
+           "(the contacts column, after the timed steps, against about 1.6 per disk in the original). Bytes per "
+           "disk: the peak RSS above the smallest packing's, over the disks added (the interpreter and numpy are in "
+           f"every process). Timed steps: {SCALING_BUDGET:.0e} particle-steps over N, at least {SCALING_MIN_STEPS}, "
+           f"after {SCALING_WARMUP} steps of warm-up.", ""]
     return md, rows
 
 
@@ -762,7 +766,8 @@ def main(argv=None) -> int:
     sc = {}
     for n in a.scaling_sizes:
         path = os.path.join(WORK, f"tiled-{a.sizes[0]}-n{n}.native.npz")
-        if not os.path.exists(path) or os.path.getmtime(path) < os.path.getmtime(recs[a.sizes[0]]["folder"]):
+        source = convert.final_checkpoint(recs[a.sizes[0]]["folder"])
+        if not os.path.exists(path) or os.path.getmtime(path) < os.path.getmtime(source):
             convert_cmd("tile", recs[a.sizes[0]]["folder"], str(n), path)
         steps = max(SCALING_MIN_STEPS, int(round(SCALING_BUDGET / n)))
         print(f"bench: throughput at {n} disks (tiled)", flush=True)

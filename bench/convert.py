@@ -7,7 +7,8 @@
     /usr/bin/python3 bench/convert.py collapse N FOLDER SIMULATED_SECONDS
                                                (a native run from placement into the collapse, exported)
     /usr/bin/python3 bench/convert.py tile     RUN_FOLDER N OUT.native.npz
-                                               (the run's packing tiled until it holds >= N disks)
+                                               (the run's final native checkpoint tiled until it
+                                                holds >= N disks, contact histories and all)
     (LAMMPS: write_lammps(), pure Python, called by bench.py)
 
 The source is what a run exports (particles.csv: x, y, radius, angle, vx, vy, omega of every
@@ -24,6 +25,7 @@ springs and density), dt = 5e-7 s, gravity 9.81 m/s**2, local damping 0.2.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import sys
@@ -77,59 +79,113 @@ def build(name: str, state: dict, **options):
     return eng
 
 
-def tile(state: dict, n_min: int) -> dict:
-    """A large packing made of copies of a settled one, for throughput against N: copies side by
-    side (each shifted by the box width) in rows stacked by the box height, as square an
-    arrangement as the copy count allows, until the packing holds at least n_min disks. Each
-    copy was pressed against its own walls, so copies touch at the seams without overlapping;
-    the inner walls are dropped and the outer ones kept. Ids run copy by copy, row by row, as
-    the protocol's placement numbers them (neighbours have nearby ids)."""
-    walls = state["walls"]
-    n = len(state["x"])
-    if "top" not in walls:
-        raise ValueError("tiling needs a state with a top wall (the box height)")
-    width, height = walls["right"] - walls["left"], walls["top"] - walls["bottom"]
-    copies = -(-n_min // n)
-    # rows x columns near a square box: columns*width ~ rows*height
-    cols = max(1, min(copies, round(math.sqrt(copies * height / width))))
-    rows = -(-copies // cols)
-    out = {k: [] for k in ("x", "y", "radius", "angle", "vx", "vy", "omega")}
-    for k in range(copies):
-        row, col = divmod(k, cols)
-        for key in out:
-            v = state[key]
-            if key == "x":
-                v = v + col * width
-            elif key == "y":
-                v = v + row * height
-            out[key].append(v)
-    tiled = {key: np.concatenate(v) for key, v in out.items()}
-    used_cols = min(cols, copies)
-    tiled["walls"] = {"bottom": walls["bottom"], "left": walls["left"],
-                      "right": walls["left"] + used_cols * width, "top": walls["bottom"] + rows * height}
-    return tiled
+def tile_layout(n: int, n_min: int, width: float, height: float) -> tuple:
+    """(columns, rows) of copies of an n-disk box width x height holding at least n_min disks:
+    a full rectangle as near a square as the copy count allows (every slot filled: a packing
+    pressed to the study's stress springs apart into an empty one)."""
+    wanted = -(-n_min // n)
+    cols = max(1, min(wanted, round(math.sqrt(wanted * height / width))))
+    return cols, -(-wanted // cols)
 
 
-def build_native(state: dict, **options):
-    """The native engine holding the state, as build("native", ...) makes it, but with the
-    disks' orientations and velocities written in one set_state instead of disk by disk (the
-    adapter's set_disk copies every body each call: hours at a million disks)."""
-    from rollpack import engines
-    eng = engines.create("native", model(), dynamics(), **options)
-    eng.add_disks(state["x"], state["y"], state["radius"])
-    for w in WALL_ORDER:
-        if w in state["walls"]:
-            eng.add_wall(w, state["walls"][w])
-    eng.start()
-    st = eng._e.get_state()
-    b = st["bodies"]
-    a = np.asarray(state["angle"], float)
-    b["qw"], b["qz"] = np.cos(0.5 * a), np.sin(0.5 * a)
-    b["theta"] = 2.0 * np.arctan2(b["qz"], b["qw"])
-    for k, src in (("vx", "vx"), ("vy", "vy"), ("omega", "omega")):
-        b[k] = np.asarray(state[src], float)
-    eng._e.set_state(st)
-    return eng
+def final_checkpoint(folder: str) -> str:
+    """A finished native run's last checkpoint (its final state, contact histories included)."""
+    import glob
+    found = sorted(glob.glob(os.path.join(folder, "checkpoint", "scene-*.native.npz")))
+    if not found:
+        raise ValueError(f"{folder} has no native checkpoint to tile")
+    return found[-1]
+
+
+#: what a mirror image does to each array of a checkpoint: a reflection across a vertical line
+#: flips the x components, one across a horizontal line the y components, and either one the
+#: sense of every rotation (angles, angular velocities, torques, rolling references, moments)
+_X_PARTS = {"bodies": ("vx", "fx"), "contacts": ("nx", "nox", "normal_force_x", "shear_force_x", "fx")}
+_Y_PARTS = {"bodies": ("vy", "fy"), "contacts": ("ny", "noy", "normal_force_y", "shear_force_y", "fy")}
+_ROTATIONS = {"bodies": ("qz", "theta", "omega", "torque"),
+              "contacts": ("theta_r", "moment", "t1", "t2", "q10z", "q20z")}
+
+
+def tile_checkpoint(path_in: str, n_min: int, path_out: str) -> int:
+    """A native checkpoint of copies of a settled one, for throughput against N (section 7).
+
+    Copies lie side by side and stacked (tile_layout), each the mirror image of its neighbours
+    across the seam between them (a copy's disks then meet, at the seam, the images of the
+    very disks that pressed on the wall there: the seam carries the wall's load, and nothing
+    springs apart). Every contact of every copy is kept with its history (shear spring,
+    rolling reference, stiffnesses), mirrored with it, so each copy stays as settled as the
+    original. Contacts with walls now inside the packing are dropped; the pairs across the
+    seams form in the first step. Ids run copy by copy. The top wall's servo is dropped (the
+    wall held still, as in section 1); gravity does not mirror, but a disk's weight is some
+    10^-4 of its contact forces at the study's stress. Returns the disk count."""
+    from rollpack.engines.native import read_checkpoint
+    meta, st = read_checkpoint(path_in)
+    b, w, c = st["bodies"], st["walls"], st["contacts"]
+    n = len(b["x"])
+    ids = {name: int(v) for name, v in meta["walls"].items()}
+    pos = {name: float(w["position"][wid - n]) for name, wid in ids.items()}
+    if not {"bottom", "left", "right", "top"} <= set(pos):
+        raise ValueError(f"{path_in}: tiling needs the four walls, found {sorted(pos)}")
+    x0, y0 = pos["left"], pos["bottom"]
+    width, height = pos["right"] - x0, pos["top"] - y0
+    cols, rows = tile_layout(n, n_min, width, height)
+    copies = cols * rows
+    N = copies * n
+    name_of = {wid: name for name, wid in ids.items()}
+    mirror_name = {"left": "right", "right": "left", "bottom": "top", "top": "bottom"}
+
+    def place(part: str, arrays: dict, row: int, col: int) -> dict:
+        """The arrays of one copy: shifted to its slot, mirrored when its column (row) is odd."""
+        fx, fy = col % 2 == 1, row % 2 == 1
+        out = {}
+        for k, v in arrays.items():
+            v = np.array(v, copy=True)
+            if k in ("x", "cx"):
+                v = x0 + (col + 1) * width - (v - x0) if fx else v + col * width
+            elif k in ("y", "cy"):
+                v = y0 + (row + 1) * height - (v - y0) if fy else v + row * height
+            if (fx and k in _X_PARTS.get(part, ())) or (fy and k in _Y_PARTS.get(part, ())):
+                v = -v
+            if (fx != fy) and k in _ROTATIONS.get(part, ()):
+                v = -v
+            out[k] = v
+        return out
+
+    bodies = [place("bodies", b, *divmod(q, cols)) for q in range(copies)]
+    arrays = {f"bodies/{k}": np.concatenate([p[k] for p in bodies]) for k in b}
+    walls = {k: np.array(v, copy=True) for k, v in w.items()}
+    for name, wid in ids.items():
+        k = wid - n
+        walls["position"][k] = (x0 + cols * width if name == "right" else
+                                y0 + rows * height if name == "top" else pos[name])
+        for f in ("vx", "vy", "fx", "fy", "torque"):
+            walls[f][k] = 0.0
+    arrays.update({f"walls/{k}": v for k, v in walls.items()})
+    j = np.asarray(c["j"])
+    wall_name = np.array([name_of.get(int(x), "") for x in j])
+    parts = {k: [] for k in c}
+    for q in range(copies):
+        row, col = divmod(q, cols)
+        # where each of the copy's own walls now is: its mirror's side in a mirrored copy
+        side = {nm: (mirror_name[nm] if (nm in ("left", "right") and col % 2) or
+                     (nm in ("bottom", "top") and row % 2) else nm) for nm in ids}
+        outer = {"left": col == 0, "right": col == cols - 1, "bottom": row == 0, "top": row == rows - 1}
+        keep = np.array([nm == "" or outer[side[nm]] for nm in wall_name])
+        off = q * n
+        sub = place("contacts", {k: np.asarray(v)[keep] for k, v in c.items()}, row, col)
+        new_wall = {ids[nm]: ids[side[nm]] - n + N for nm in ids}
+        for k, v in sub.items():
+            if k in ("i", "id1", "id2", "j"):
+                # disks shift by the copy's offset; a wall becomes the outer wall on its side
+                v = np.array([new_wall[int(x)] if x >= n else int(x) + off for x in v], dtype=v.dtype)
+            parts[k].append(v)
+    arrays.update({f"contacts/{k}": np.concatenate(v) for k, v in parts.items()})
+    meta = dict(meta, walls={name: wid - n + N for name, wid in ids.items()},
+                scalars=dict(meta["scalars"], servos=[]))
+    tmp = path_out + ".tmp.npz"
+    np.savez(tmp, meta=np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8), **arrays)
+    os.replace(tmp, path_out)
+    return N
 
 
 def to_native(folder: str, path: str, neighbour_skin: float = -0.5) -> None:
@@ -263,7 +319,7 @@ def main(argv) -> int:
     if kind == "collapse":
         collapse_state(int(folder), out, float(argv[3]))
     elif kind == "tile":
-        build_native(tile(read_state(folder), int(out))).save(argv[3])
+        tile_checkpoint(final_checkpoint(folder), int(out), argv[3])
     elif kind == "native":
         to_native(folder, out, *[float(a) for a in argv[3:4]])
     else:

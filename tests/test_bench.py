@@ -331,32 +331,58 @@ def test_report_without_lammps_says_so(bench, tmp_path, monkeypatch):
     assert not any(c[0] == "lammps" for c in calls)
 
 
-def test_a_tiled_packing_repeats_the_state_without_new_overlaps(convert):
-    """Tiling (section 7) copies the packing into a box as many times larger: every copy is the
-    state shifted by whole box widths and heights, the walls enclose all copies, and no disk
-    of one copy overlaps a disk of another (copies meet where their walls were)."""
+def test_a_tiled_checkpoint_is_the_settled_state_mirrored_copy_by_copy(convert, tmp_path, monkeypatch):
+    """Tiling (section 7): every copy holds the original's disks, shifted to its slot and
+    mirrored across each seam (x, vx, the sense of rotation), with every contact and its
+    history; stepping the tiled packing once gives each copy's disk contacts the original's
+    normal forces wherever the seams do not reach (mirror symmetry of the law)."""
+    from rollpack import engines
+    from rollpack.engines.native import read_checkpoint
+    try:
+        engines.check_available("native")
+    except engines.EngineUnavailable as e:
+        pytest.skip(str(e))
     s = small_state()
-    t = convert.tile(s, 10)
-    n = len(s["x"])
-    copies = len(t["x"]) // n
-    assert len(t["x"]) == copies * n and copies * n >= 10 and (copies - 1) * n < 10
-    w, h = s["walls"]["right"] - s["walls"]["left"], s["walls"]["top"] - s["walls"]["bottom"]
-    for c in range(copies):
-        sl = slice(c * n, (c + 1) * n)
-        dx, dy = t["x"][sl] - s["x"], t["y"][sl] - s["y"]
-        assert np.allclose(dx / w, np.round(dx / w)) and np.allclose(dy / h, np.round(dy / h))
-        for k in ("radius", "angle", "vx", "vy", "omega"):
-            assert np.array_equal(t[k][sl], s[k])
-    W = t["walls"]
-    assert np.all(t["x"] - t["radius"] >= W["left"]) and np.all(t["x"] + t["radius"] <= W["right"])
-    assert np.all(t["y"] - t["radius"] >= W["bottom"]) and np.all(t["y"] + t["radius"] <= W["top"])
-    copy = np.repeat(np.arange(copies), n)
-    d = np.hypot(t["x"][:, None] - t["x"][None], t["y"][:, None] - t["y"][None])
-    gap = d - (t["radius"][:, None] + t["radius"][None])
-    other = copy[:, None] != copy[None]
-    assert np.all(gap[other] >= -1e-15)
-    with pytest.raises(ValueError, match="top wall"):
-        convert.tile(dict(s, walls={k: v for k, v in s["walls"].items() if k != "top"}), 10)
+    s["vx"], s["vy"], s["omega"] = np.zeros(3), np.zeros(3), np.zeros(3)
+    s["radius"] = np.array([0.5e-3, 0.5e-3, 0.6e-3])
+    s["y"] = np.array([0.5e-3, 0.5e-3, 1.4e-3])
+    s["x"] = np.array([1.4e-3, 2.399e-3, 1.9e-3])  # the third disk presses on both
+    src = str(tmp_path / "one.native.npz")
+    eng = convert.build("native", s)
+    eng.run(5)
+    eng.save(src)
+    assert convert.tile_layout(3, 12, 4e-3, 2e-3) == (1, 4)  # 4 copies, near square: 1 x 4 of 4 x 2 mm
+    monkeypatch.setattr(convert, "tile_layout", lambda n, m, w, h: (2, 2))
+    N = convert.tile_checkpoint(src, 12, str(tmp_path / "four.native.npz"))
+    assert N == 12
+    meta, one = read_checkpoint(src)
+    _, four = read_checkpoint(str(tmp_path / "four.native.npz"))
+    w, h = 4e-3, 2e-3
+    b1, b4 = one["bodies"], four["bodies"]
+    for q, (row, col) in enumerate([(0, 0), (0, 1), (1, 0), (1, 1)]):
+        sl = slice(3 * q, 3 * q + 3)
+        x = (col + 1) * w - b1["x"] if col else b1["x"]
+        y = (row + 1) * h - b1["y"] if row else b1["y"]
+        assert np.allclose(b4["x"][sl], x, rtol=0, atol=1e-15) and np.allclose(b4["y"][sl], y, rtol=0, atol=1e-15)
+        sign = -1.0 if (col + row) % 2 else 1.0
+        assert np.array_equal(b4["theta"][sl], sign * b1["theta"])
+    n_disk = int(np.sum(~np.asarray(one["contacts"]["is_wall"], bool)))
+    assert int(np.sum(~np.asarray(four["contacts"]["is_wall"], bool))) == 4 * n_disk
+    assert four["scalars"]["servos"] == []
+    eng4 = engines.load("native", str(tmp_path / "four.native.npz"), convert.model(), convert.dynamics())
+    eng.run(1)
+    eng4.run(1)
+    c1, c4 = eng.snapshot(contacts=True).contacts, eng4.snapshot(contacts=True).contacts
+    # a step's forces come from the positions before it moves anything: every copy's disk
+    # contacts carry the original's forces (to the roundoff of the mirrored coordinates)
+    pair = lambda c, a, b: (np.asarray(c["id1"]) == a) & (np.asarray(c["id2"]) == b)  # noqa: E731
+    for a, b in ((0, 2), (1, 2)):
+        f = np.asarray(c1["fn"])[pair(c1, a, b)]
+        assert len(f) == 1 and f[0] > 0
+        for q in range(4):
+            assert np.asarray(c4["fn"])[pair(c4, 3 * q + a, 3 * q + b)] == pytest.approx(f, rel=1e-6)
+    with pytest.raises(ValueError, match="no native checkpoint"):
+        convert.final_checkpoint(str(tmp_path))
 
 
 def test_scaling_section_rates_and_bytes_per_disk(bench):
