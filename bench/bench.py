@@ -544,7 +544,7 @@ def section_memory(tp: dict, th: dict | None, recs: dict, full: int) -> tuple:
         line(f"{label} (loaded state, stepped)", k, {n: tp[n].get(k, []) for n in tp})
     if th:
         line("native, 2 threads (loaded state, stepped)", "native_j2", {full: th["j2"]})
-    line("the real protocol run (scripts/pack.py, native, 1 thread)", "native_protocol_run",
+    line("the real protocol run (scripts/pack.py, native; threads: section 5)", "native_protocol_run",
          {n: [dict(peak_rss_kb=(recs[n].get("run") or {}).get("maxrss_kb"))] for n in recs})
     md += ["", "Peak RSS of each whole process (Python and numpy, or LAMMPS and MPI, the engine and the state), "
            "by GNU time; median of the repetitions.", ""]

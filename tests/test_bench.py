@@ -293,7 +293,7 @@ def test_report_from_stand_in_measurements(bench, tmp_path, monkeypatch):
     # 4: peak RSS in MB by size, the real run's too
     assert "| native, 1 thread (loaded state, stepped) | 100 | 100 |" in md
     assert "| native, 2 threads (loaded state, stepped) | - | 110 |" in md
-    assert "| the real protocol run (scripts/pack.py, native, 1 thread) | 70 | 70 |" in md
+    assert "| the real protocol run (scripts/pack.py, native; threads: section 5) | 70 | 70 |" in md
     # 5: the runs' own records, the fit (p = 1.2 exactly) and the paper
     assert "p = 1.20" in md and "(1.00x the fit)" not in md
     fit = res[res.section == "time_fit"].set_index("variant")
