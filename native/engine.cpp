@@ -248,7 +248,7 @@ void Engine::rebuild() {
 
 void Engine::route() {
     // Thread t owns a contiguous range of disk ids and the candidates whose i it owns; the
-    // ranges are cut where the candidate list is cut in equal parts. A disk that a candidate
+    // ranges are cut where the work is cut in equal parts (below). A disk that a candidate
     // of another thread touches is summed after the pair pass from the stored forces, in
     // ascending candidate index (the order every body sums in), and so is every wall; all
     // other disks are summed during the pass by the thread that owns them, also in ascending
