@@ -180,17 +180,18 @@ endef
 
 # benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv), on the native
 # engine, YADE and Debian's LAMMPS (the outside reference; GNU time measures peak RSS).
-# From an empty bench/work/ on a quiet 2-core machine about 1 to 1.5 h: real native runs of 1,000,
-# 5,000 and 19,186 disks (dt = 5e-7 s; the last half an hour to an hour), then about 20 min of
-# measurements; runs in bench/work/ made by the current native build are reused. bench-quick: 200 and 500
-# disks, a few minutes, its report in bench/work/quick/ (never bench/RESULTS.md).
+# From an empty bench/work/ on a quiet 2-core machine about 45 min: real native runs of 1,000, 2,000
+# and 5,000 disks on one thread and of 19,186 disks on two (dt = 5e-7 s; the last about 16 min), then
+# about 12 min of measurements, tiled packings up to a million disks included; runs in bench/work/ made
+# by the current native build are reused. bench-quick: 200 and 500 disks, a few minutes, its report in
+# bench/work/quick/ (never bench/RESULTS.md).
 BENCH_DEBS := lammps time
 .PHONY: bench-debs
 bench-debs:
 	$(call apt_install,$(BENCH_DEBS))
 
 bench: setup-yade bench-debs
-	$(PY) bench/bench.py --sizes 1000,5000,19186 --throughput-sizes 5000,19186 --reps 3
+	$(PY) bench/bench.py --sizes 1000,2000,5000,19186 --throughput-sizes 5000,19186 --full-threads 2 --reps 3
 
 bench-quick: setup-yade bench-debs
 	$(PY) bench/bench.py --quick
