@@ -34,17 +34,20 @@ Sections:
    the share spent outside the engine), and `make paper` from the measured full-size run;
 6. faster, same physics (the kept YADE micro-benchmarks, and the native counterpart): YADE's kr
    pass against its first version, YADE's collider Verlet distance and the native engine's
-   neighbour skin on disks landing and piling up.
+   neighbour skin on disks landing and piling up;
+7. throughput and memory against N (--scaling-sizes, up to a million disks): the native engine
+   on 1 and 2 threads on packings tiled from the smallest real run's final checkpoint
+   (bench/convert.py tile: mirrored copies, contact histories kept).
 
 Dropped from the YADE-only bench, which no longer apply: YADE with 2 threads (YADE is the
 reference, run with one thread, whose summation order is reproducible); the kr pass share of
 real runs (the real runs are native: no kr pass); the partial 19,186-disk YADE run and the
 study projected from it (the full-size run is now measured whole, on the native engine).
 
-Duration from an empty bench/work/ on a quiet 2-core machine, about 1 to 1.5 h: the real runs
-(1,000 disks a minute or two, 5,000 several minutes, 19,186 disks half an hour to an hour: 53 min
-measured with the native build of 13 Dec under a load of 3), then about 20 min of conversions and
-measurements. With the runs kept (same native build): the measurements only.
+Duration from an empty bench/work/ on a quiet 2-core machine (`make bench`'s command, native
+1.0+3eacbf821c7c): about 45 min. The real runs take 46 s (1,000 disks), 91 s (2,000), 4.8 min
+(5,000) and 16 min (19,186 disks on 2 threads, --full-threads 2); then come about 12 min of
+conversions and measurements. With the runs kept (same native build): the measurements only.
 """
 from __future__ import annotations
 
