@@ -633,13 +633,13 @@ def section_scaling(sc: dict | None, source: int) -> tuple:
     ns = sorted(sc)
     rss = {n: median_of(sc[n]["j1"], lambda r: r["peak_rss_kb"] or 0) * 1024 for n in ns}
     base = ns[0]
+    # the tiled packing's own disk count (a full rectangle of copies: at least the size asked)
+    disks = {n: sc[n]["j1"][0].get("n", n) for n in ns}
     for n in ns:
         r1, r2 = median_of(sc[n]["j1"], rate), median_of(sc[n]["j2"], rate)
-        n_of = lambda m: sc[m]["j1"][0].get("n", m)  # noqa: E731  (the tiled packing's own count)
-        per = (rss[n] - rss[base]) / (n_of(n) - n_of(base)) if n != base else None
+        per = (rss[n] - rss[base]) / (disks[n] - disks[base]) if n != base else None
         contacts = sc[n]["j1"][0].get("contacts")
-        n_real = sc[n]["j1"][0].get("n", n)
-        md.append(f"| {n_real} | {contacts} | {fmt_rate(r1)} | {fmt_rate(r2)} | {2 * r2 / r1:.2f} | {rss[n] / 1e6:.0f} | "
+        md.append(f"| {disks[n]} | {contacts} | {fmt_rate(r1)} | {fmt_rate(r2)} | {2 * r2 / r1:.2f} | {rss[n] / 1e6:.0f} | "
                   + (f"{per:.0f} |" if per is not None else "– |"))
         rows.append(dict(section="scaling", n=n, variant="native_1thread", value=r1))
         rows.append(dict(section="scaling", n=n, variant="native_2threads_per_core", value=r2))
