@@ -166,6 +166,7 @@ py::dict state_of(const Engine& e) {
     s["servos"] = servos;
     s["damp_gravity"] = e.dynamics().damp_gravity;
     s["gravity"] = e.dynamics().gravity;
+    s["gravity_x"] = e.dynamics().gravity_x;
     d["scalars"] = s;
     return d;
 }
@@ -267,7 +268,9 @@ void set_state(Engine& e, py::dict d) {
         e.servos_.push_back(v);
     }
     e.set_damp_gravity(s["damp_gravity"].cast<bool>());
-    if (s.contains("gravity")) e.set_gravity(s["gravity"].cast<double>());
+    // checkpoints from before tilted gravity have no gravity_x: it was zero
+    if (s.contains("gravity"))
+        e.set_gravity(s["gravity"].cast<double>(), s.contains("gravity_x") ? s["gravity_x"].cast<double>() : 0.0);
     e.invalidate();
 }
 
@@ -304,8 +307,9 @@ PYBIND11_MODULE(rollpack_native, m) {
         .def("set_wall_position", &Engine::set_wall_position, py::arg("wall_id"), py::arg("position"))
         .def("remove_wall", &Engine::remove_wall, py::arg("wall_id"))
         .def("set_damp_gravity", &Engine::set_damp_gravity)
-        .def("set_gravity", &Engine::set_gravity, py::arg("gravity"))
+        .def("set_gravity", &Engine::set_gravity, py::arg("gravity"), py::arg("gravity_x") = 0.0)
         .def_property_readonly("gravity", [](const Engine& e) { return e.dynamics().gravity; })
+        .def_property_readonly("gravity_x", [](const Engine& e) { return e.dynamics().gravity_x; })
         .def("start_servo", &Engine::start_servo, py::arg("wall_id"), py::arg("force"), py::arg("speed"),
              py::arg("period"), py::arg("outward") = 1)
         .def("stop_servo", &Engine::stop_servo, py::arg("wall_id"))

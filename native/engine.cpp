@@ -517,7 +517,7 @@ double Engine::integrate(int lo, int hi) {
     // leapfrog with Cundall's local damping [9]. In angle rotation two disks at a time, lane
     // by lane with the very expressions of the one-disk form below: two independent chains of
     // divisions in one stream of instructions, which one disk at a time leaves waiting.
-    const double dt = dyn_.dt, delta = dyn_.damping, g = -dyn_.gravity;
+    const double dt = dyn_.dt, delta = dyn_.damping, g = -dyn_.gravity, gx = dyn_.gravity_x;
     const bool dg = dyn_.damp_gravity;
     const bool have_ref = xref_.size() == body_.size();
     double d2max = 0.0;
@@ -525,15 +525,15 @@ double Engine::integrate(int lo, int hi) {
     if (rotation_ == Rotation::Angle) {
         for (; k + 1 < hi; k += 2) {
             if ((blocked_[k] | blocked_[k + 1]) != 0) {
-                d2max = std::max(d2max, integrate_one(k, dt, delta, g, dg, have_ref));
-                d2max = std::max(d2max, integrate_one(k + 1, dt, delta, g, dg, have_ref));
+                d2max = std::max(d2max, integrate_one(k, dt, delta, gx, g, dg, have_ref));
+                d2max = std::max(d2max, integrate_one(k + 1, dt, delta, gx, g, dg, have_ref));
                 continue;
             }
             double vx[2], vy[2], w[2];
             for (int l = 0; l < 2; ++l) {
                 const Body& b = body_[k + l];
                 const Load& L = load_[k + l];
-                vx[l] = velocity_update(b.vx, L.fx, m_[k + l], 0.0, dt, delta, dg);
+                vx[l] = velocity_update(b.vx, L.fx, m_[k + l], gx, dt, delta, dg);
                 vy[l] = velocity_update(b.vy, L.fy, m_[k + l], g, dt, delta, dg);
                 w[l] = b.w + dt * damped(L.t / inertia_[k + l], b.w, dt, delta);
             }
@@ -550,15 +550,15 @@ double Engine::integrate(int lo, int hi) {
             }
         }
     }
-    for (; k < hi; ++k) d2max = std::max(d2max, integrate_one(k, dt, delta, g, dg, have_ref));
+    for (; k < hi; ++k) d2max = std::max(d2max, integrate_one(k, dt, delta, gx, g, dg, have_ref));
     return d2max;
 }
 
-inline double Engine::integrate_one(int k, double dt, double delta, double g, bool dg, bool have_ref) {
+inline double Engine::integrate_one(int k, double dt, double delta, double gx, double g, bool dg, bool have_ref) {
     Body& b = body_[k];
     const Load& L = load_[k];
     const uint8_t bl = blocked_[k];
-    if (!(bl & 1)) b.vx = velocity_update(b.vx, L.fx, m_[k], 0.0, dt, delta, dg);
+    if (!(bl & 1)) b.vx = velocity_update(b.vx, L.fx, m_[k], gx, dt, delta, dg);
     if (!(bl & 2)) b.vy = velocity_update(b.vy, L.fy, m_[k], g, dt, delta, dg);
     if (!(bl & 4)) {
         const double alpha = damped(L.t / inertia_[k], b.w, dt, delta);

@@ -37,12 +37,14 @@ struct ContactModel {
     double b = 0.0;     //!< rolling coefficient: kr = kn*(b*d_min)^2 [-]
 };
 
-//! The dynamics: time step, gravity along -y, local damping and whether it acts on gravity.
+//! The dynamics: time step, gravity (along -y, and a component along +x for a tilted box),
+//! local damping and whether it acts on gravity.
 struct Dynamics {
     double dt = 5e-7;           //!< [s]
     double gravity = 9.81;      //!< [m/s^2], along -y
     double damping = 0.2;       //!< local damping coefficient [-]
     bool damp_gravity = false;  //!< true: damping acts on the whole force; false: spares gravity
+    double gravity_x = 0.0;     //!< [m/s^2], along +x: a box tilted by t has g*sin(t) here, g*cos(t) in gravity
 };
 
 //! The hot state of a disk, one cache line: what a pair reads of each of its two disks, and
@@ -159,7 +161,7 @@ public:
     void set_wall_position(int wall_id, double position);
     void remove_wall(int wall_id);
     void set_damp_gravity(bool on) { dyn_.damp_gravity = on; }
-    void set_gravity(double g) { dyn_.gravity = g; }
+    void set_gravity(double g, double gx = 0.0) { dyn_.gravity = g; dyn_.gravity_x = gx; }
     //! starts (or replaces) the servo of `wall_id`; outward = +1 or -1 (see Servo)
     void start_servo(int wall_id, double force, double speed, int period, int outward = 1);
     //! true if the wall had a servo; its velocity is left as the servo last set it
@@ -226,7 +228,7 @@ private:
     inline bool compute_disk_pair(std::size_t p, ContactForce& f, ContactGeometry& g);
     inline bool compute_wall_pair(std::size_t p, ContactForce& f, ContactGeometry& g);
     double integrate(int lo, int hi);  //!< returns the largest squared displacement since the rebuild
-    inline double integrate_one(int k, double dt, double delta, double g, bool dg, bool have_ref);
+    inline double integrate_one(int k, double dt, double delta, double gx, double g, bool dg, bool have_ref);
 
     ContactModel model_;
     Dynamics dyn_;

@@ -172,6 +172,10 @@ def main(argv=None) -> int:
                     print(f"{run}: repose angle {_fmt(a['repose_angle_deg'])} "
                           f"+- {_fmt(a['repose_angle_stderr_deg'])} deg ({a['repose_fit_points']} points)")
                     continue
+                if a.get("scenario") == "avalanche":
+                    print(f"{run}: avalanche angle {_fmt(a['avalanche_angle_deg'])} deg, rest angle "
+                          f"{_fmt(a['rest_angle_deg'])} +- {_fmt(a['rest_angle_stderr_deg'])} deg")
+                    continue
                 print(f"{run}: nu={_fmt(a['volume_fraction'])} Z={_fmt(a['coordination_number'])} "
                       f"K={_fmt(a['K'])} A={_fmt(a['A'])} a_c={_fmt(a['fabric_anisotropy'])}"
                       + (" (+deposited)" if "deposited" in a else ""))

@@ -759,6 +759,9 @@ def aggregate(sweep_dir, force=False, run_figures=True, strict=False,
     if kinds == {"repose"}:  # a sweep of heaps: the angle of repose
         from .heaps import aggregate_heaps
         return aggregate_heaps(sweep, runs, analyses, formats=formats)
+    if kinds == {"avalanche"}:  # a sweep of tilted boxes: the avalanche and rest angles
+        from .heaps import aggregate_avalanches
+        return aggregate_avalanches(sweep, runs, analyses, formats=formats)
     if len(kinds) > 1 and kinds != {"packing"}:  # no one report fits runs of several scenarios
         io.write_csv(sweep / SUMMARY_CSV, runs)
         io.write_text(sweep / COMPARISON_MD, f"# {sweep.name}\n\nThis folder holds runs of several scenarios "

@@ -162,6 +162,9 @@ def analyze_run(run_dir, figures: bool = True, deposited: bool = True) -> dict:
     if _scenario(run_dir) == "repose":  # a heap, not a packing in a box: its angle of repose
         from . import repose
         return repose.analyze_run(run_dir, figures=figures)
+    if _scenario(run_dir) == "avalanche":  # a tilted layer: its avalanche and rest angles
+        from . import avalanche
+        return avalanche.analyze_run(run_dir, figures=figures)
     run = io.read_run(run_dir)
     analysis, backbone = compute(run)
     if _sheared(run.summary):

@@ -539,6 +539,27 @@ def jaky(table: pd.DataFrame, stem, formats=("png",)):
     return save(fig, stem, formats)
 
 
+def avalanche_vs_b(groups: pd.DataFrame, published: dict, stem, formats=("png",)):
+    """The avalanche angle (filled) and the rest angle after it (open) against b, one colour per μ
+    (mean ± std over seeds), with the published avalanche angle."""
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    mus = sorted(groups["mu"].unique())
+    colour = _colours(mus, "plasma")
+    for mu in mus:
+        g = groups[groups["mu"] == mu].sort_values("b")
+        ax.errorbar(g["b"], g["avalanche_angle_deg_mean"], yerr=g["avalanche_angle_deg_std"].fillna(0.0), fmt="o-",
+                    ms=4, capsize=3, color=colour[mu], label=f"μ = {mu:g}, avalanche")
+        ax.errorbar(g["b"], g["rest_angle_deg_mean"], yerr=g["rest_angle_deg_std"].fillna(0.0), fmt="o--", ms=4,
+                    mfc="none", capsize=3, color=colour[mu], label=f"μ = {mu:g}, at rest after")
+    for (mu, b), deg in published.items():
+        ax.plot([b], [deg], "k*", ms=9, label=f"published avalanche angle, μ = {mu:g} (rigid disks)")
+    ax.set_xlabel("rolling resistance b [–]")
+    ax.set_ylabel("surface angle [°]")
+    ax.legend(fontsize=6, title=ERRORBAR_NOTE, title_fontsize=6)
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
 def repose_vs_b(groups: pd.DataFrame, published: dict, stem, formats=("png",)):
     """The angle of repose against b, one line per μ (mean ± std over seeds), with published points."""
     fig, ax = plt.subplots(figsize=(5.5, 4))

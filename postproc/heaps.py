@@ -1,4 +1,5 @@
-"""A sweep of heaps (scenario=repose): the angle of repose against b for each μ.
+"""A sweep of heaps (scenario=repose): the angle of repose against b for each μ; and a sweep of
+tilted boxes (scenario=avalanche, :func:`aggregate_avalanches`): the avalanche and rest angles.
 
 ``aggregate`` hands a sweep whose runs are all heaps to :func:`aggregate_heaps`, which writes from
 each run's analysis.json (postproc.repose's keys) alone:
@@ -87,4 +88,79 @@ def aggregate_heaps(sweep: Path, runs: pd.DataFrame, analyses: dict, formats=("p
     io.write_text(sweep / COMPARISON_MD, markdown(t, g))
     from . import figures
     figs = figures.repose_vs_b(g, PUBLISHED, sweep / "figures" / "repose_vs_b", formats)
+    return {"runs": t, "groups": g, "figures": figs, "n_runs": len(t), "n_skipped": int((runs["error"] != "").sum())}
+
+
+#: per-run keys of postproc.avalanche carried into a tilted-box sweep's summary.csv
+AVALANCHE_KEYS = ("avalanche_angle_deg", "avalanche_tilt_deg", "avalanche_trigger_deg", "rest_angle_deg",
+                  "rest_angle_stderr_deg", "rest_fit_points", "avalanche_drop_deg", "initial_surface_deg",
+                  "layer_height", "box_width", "tilt_rate", "avalanched")
+#: rigid disks, μ = 0.5, no rolling resistance, in a tilted 2-D box (Deboeuf et al., Powders & Grains 2005):
+#: avalanche angle about 21°
+PUBLISHED_AVALANCHE = {(0.5, 0.0): 21.0}
+
+
+def avalanche_runs(runs: pd.DataFrame, analyses: dict) -> pd.DataFrame:
+    rows = []
+    for _, r in runs[runs["error"] == ""].iterrows():
+        a = analyses.get(r["run"], {})
+        rows.append({"run": r["run"], "b": r["b"], "mu": r["mu"], "seed": r["seed"], "n": r["n"],
+                     **{k: a.get(k) for k in AVALANCHE_KEYS}})
+    t = pd.DataFrame(rows)
+    for k in AVALANCHE_KEYS[:-1]:
+        t[k] = pd.to_numeric(t[k], errors="coerce")
+    return t
+
+
+def avalanche_grouped(t: pd.DataFrame) -> pd.DataFrame:
+    g = t.groupby(["mu", "b"])[["avalanche_angle_deg", "rest_angle_deg", "avalanche_drop_deg"]].agg(
+        ["mean", "std", "count"])
+    g.columns = [f"{q}_{c}" for q, c in g.columns]
+    g["rest_angle_stderr_deg_mean"] = t.groupby(["mu", "b"])["rest_angle_stderr_deg"].mean()
+    return g.reset_index()
+
+
+def _pm(mean, sd, fmt=".1f") -> str:
+    return f"{mean:{fmt}}" + (f" ± {sd:{fmt}}" if np.isfinite(sd) else "")
+
+
+def avalanche_markdown(t: pd.DataFrame, g: pd.DataFrame) -> str:
+    n = t["n"].dropna().unique()
+    lines = ["# Tilted boxes: the avalanche angle and the angle at rest after it, against rolling resistance", "",
+             f"{len(t)} runs" + (f" of {int(n[0]):,} disks" if len(n) == 1 else "") + "; the avalanche angle is the "
+             "steepest the layer's surface stood while the box tilted, the rest angle the slope of a line fitted to "
+             "its surface after the avalanche, clear of the walls (postproc.avalanche); mean ± sample std over seeds.",
+             "", "| μ | b | runs | avalanche angle [°] | rest angle [°] | drop [°] | rest fit se [°] |",
+             "|---|---|---|---|---|---|---|"]
+    for _, r in g.sort_values(["mu", "b"]).iterrows():
+        lines.append(f"| {r['mu']:g} | {r['b']:g} | {int(r['avalanche_angle_deg_count'])} | "
+                     f"{_pm(r['avalanche_angle_deg_mean'], r['avalanche_angle_deg_std'])} | "
+                     f"{_pm(r['rest_angle_deg_mean'], r['rest_angle_deg_std'])} | "
+                     f"{_pm(r['avalanche_drop_deg_mean'], r['avalanche_drop_deg_std'])} | "
+                     f"{r['rest_angle_stderr_deg_mean']:.1f} |")
+    verdict, detail = _trend(g.rename(columns={"avalanche_angle_deg_mean": "angle_mean"}), "angle", +1)
+    lines += ["", "## Does the avalanche angle grow with b?", "", f"{verdict} — {detail}", "", "## Published values", ""]
+    for (mu, b), deg in PUBLISHED_AVALANCHE.items():
+        m = g[np.isclose(g["mu"], mu) & np.isclose(g["b"], b)]
+        ours = (_pm(m["avalanche_angle_deg_mean"].iloc[0], m["avalanche_angle_deg_std"].iloc[0]) + "°"
+                if len(m) else "not run")
+        lines.append(f"* μ = {mu:g}, b = {b:g} (rigid disks, no rolling resistance): an avalanche angle of about "
+                     f"{deg:g}° in a tilted box (Deboeuf et al., Powders & Grains 2005); ours {ours}.")
+    failed = ~t["avalanched"].astype(str).str.lower().isin(("true", "1"))
+    if failed.any():
+        lines += ["", f"{int(failed.sum())} layers did not avalanche before their tilt phase timed out: their "
+                  "avalanche angles are lower bounds."]
+    return "\n".join(lines) + "\n"
+
+
+def aggregate_avalanches(sweep: Path, runs: pd.DataFrame, analyses: dict, formats=("png",)) -> dict:
+    t = avalanche_runs(runs, analyses)
+    if t.empty:
+        raise PostprocError(f"{sweep}: no tilted box could be analysed")
+    g = avalanche_grouped(t)
+    io.write_csv(sweep / SUMMARY_CSV, t)
+    io.write_csv(sweep / GROUPED_CSV, g)
+    io.write_text(sweep / COMPARISON_MD, avalanche_markdown(t, g))
+    from . import figures
+    figs = figures.avalanche_vs_b(g, PUBLISHED_AVALANCHE, sweep / "figures" / "avalanche_vs_b", formats)
     return {"runs": t, "groups": g, "figures": figs, "n_runs": len(t), "n_skipped": int((runs["error"] != "").sum())}

@@ -283,6 +283,36 @@ def test_without_gravity_a_disk_floats_at_constant_velocity_and_falls_again_with
     assert s.bodies["vx"][0] == 0.01
 
 
+@pytest.mark.parametrize("damp_gravity", [False, True])
+@pytest.mark.parametrize("setup", MECHANICS)
+def test_tilted_gravity_accelerates_a_free_disk_along_it_and_is_damped_as_vertical_gravity_is(setup, damp_gravity):
+    """A box tilted by t feels g*cos(t) along -y and g*sin(t) along +x (rollpack.avalanche): a free
+    disk falls along that direction, exactly, when damping spares gravity, and at (1 - 0.2) of it
+    in each component when damping acts on the whole force (the disk moves with its acceleration)."""
+    g, t, dt, steps = 9.81, math.radians(23.0), 1e-6, 2000
+    e = make(setup, gravity=g, dt=dt)
+    e.add_disks([0.0], [0.0], [R])
+    e.add_wall("bottom", -1.0)
+    e.start()
+    e.set_damp_gravity(damp_gravity)
+    e.set_gravity(g * math.cos(t), g * math.sin(t))
+    e.run(steps)
+    s = e.snapshot(contacts=False)
+    f = 0.8 if damp_gravity else 1.0
+    assert s.bodies["vx"][0] == pytest.approx(f * g * math.sin(t) * dt * steps, rel=1e-12)
+    assert s.bodies["vy"][0] == pytest.approx(-f * g * math.cos(t) * dt * steps, rel=1e-12)
+    assert s.bodies["x"][0] == pytest.approx(0.5 * f * g * math.sin(t) * (dt * steps) ** 2, rel=2e-3)
+    assert s.gravity == pytest.approx(g * math.cos(t), rel=1e-15) and s.gravity_x == pytest.approx(g * math.sin(t))
+    # the measures see the tilted weight: a disk whose contacts carry it exactly is balanced
+    b = dict(s.bodies, fx=np.array([-float(s.bodies["mass"][0]) * s.gravity_x]),
+             fy=np.array([float(s.bodies["mass"][0]) * s.gravity]))
+    c = dict(fn=np.array([float(s.bodies["mass"][0]) * g]), ft=np.array([0.0]), id1=np.array([0]), id2=np.array([1]),
+             kind=np.array(["wall"]))
+    held = snap.Snapshot(0, 0.0, b, {}, c, s.gravity, s.gravity_x)
+    assert snap.unbalanced_force(held, s.gravity, s.gravity_x) == pytest.approx(0.0, abs=1e-18)
+    assert snap.unbalanced_force(held, s.gravity) == pytest.approx(math.sin(t), rel=1e-12)  # its weight's x part
+
+
 def test_the_standin_reports_gravity_and_blocked_disks():
     e = make("standin", gravity=9.81)
     e.add_disks([R, 3 * R], [R, R], [R, R])
@@ -317,7 +347,7 @@ def busy_heap(remove: bool):
     else:
         e.set_wall_velocity("right", 0.02)
     e.set_blocked([0, 7, 13, 21, 33])
-    e.set_gravity(5.0)
+    e.set_gravity(5.0, 1.5)  # tilted, as a tilted box's (rollpack.avalanche)
     return e
 
 
@@ -336,6 +366,7 @@ def test_native_checkpoint_resumes_bit_for_bit_with_servos_velocities_blocked_di
         for k in b[part_]:
             assert np.array_equal(np.asarray(a[part_][k]), np.asarray(b[part_][k])), (part_, k)
     assert a["scalars"] == b["scalars"] and len(a["scalars"]["servos"]) == 2
+    assert a["scalars"]["gravity_x"] == 1.5 and resumed._e.gravity_x == 1.5
     sa, sb = resumed.snapshot(), straight.snapshot()
     assert sa.walls == sb.walls and set(sa.walls) == ({"bottom", "left", "top"} | (set() if remove else {"right"}))
     assert list(np.nonzero(sa.bodies["blocked"])[0]) == [0, 7, 13, 21, 33]
@@ -353,7 +384,7 @@ def test_yade_checkpoint_carries_servos_velocities_blocked_disks_gravity(tmp_pat
     e.start_servo("bottom", 1.0, 0.002)
     e.set_wall_velocity("right", 0.01)
     e.set_blocked([0])
-    e.set_gravity(2.0)
+    e.set_gravity(2.0, 0.7)
     e.remove_wall("left")
     e.run(500)
     path = str(tmp_path / "scene.yade.gz")
@@ -362,7 +393,7 @@ def test_yade_checkpoint_carries_servos_velocities_blocked_disks_gravity(tmp_pat
     want = e.snapshot(contacts=False)
     model, dyn = ContactModel.study(b=0.1, mu=0.36), Dynamics(dt=1e-6, gravity=9.81, damping=0.2)
     back = engines.load("yade", path, model, dyn)
-    assert back.newton.gravity[1] == -2.0
+    assert back.newton.gravity[1] == -2.0 and back.newton.gravity[0] == 0.7
     back.run(300)
     got = back.snapshot(contacts=False)
     assert got.walls == want.walls and got.walls["right"]["velocity"] == 0.01 and "left" not in got.walls
@@ -377,7 +408,8 @@ def test_yade_checkpoint_carries_servos_velocities_blocked_disks_gravity(tmp_pat
 def test_native_matches_yade_bit_for_bit_with_a_side_wall_servo_and_the_rest():
     """The heap of test_engines_agree, YADE in sorted order, with a servo on the right wall
     from the start, a left wall receding at a fixed velocity, three blocked disks, gravity
-    halved midway, then the left wall moved and the servo moved to the left wall."""
+    halved midway, then the left wall moved and the servo moved to the left wall, and gravity
+    tilted by 20 degrees (a tilted box's, rollpack.avalanche) for the last 10,000 steps."""
     from test_engines_agree import KEYS, heap, state
     twins = heap("native"), heap("yade", sorted_loop=True)
     for e in twins:
@@ -395,6 +427,7 @@ def test_native_matches_yade_bit_for_bit_with_a_side_wall_servo_and_the_rest():
             for e in twins:
                 e.move_wall("left", -1e-4)
                 e.start_servo("left", 0.03, 0.05)
+                e.set_gravity(4.905 * math.cos(math.radians(20)), 4.905 * math.sin(math.radians(20)))
             servo_moved = True
         (a, sa), (b, sb) = state(twins[0]), state(twins[1])
         for k in KEYS:

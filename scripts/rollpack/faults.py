@@ -4,7 +4,8 @@ A run passes through named points: ``placement`` (half-way through placing the
 disks), ``phase:<name>`` (the second history sample of each phase of the
 scenario, by its name; the packing's: deposition, deposition_equilibrium,
 compression, compression_equilibrium; repose's: fill, fill_equilibrium, collapse,
-collapse_equilibrium) and the name of a
+collapse_equilibrium; avalanche's: fill, fill_equilibrium, tilt, avalanche,
+avalanche_equilibrium) and the name of a
 file it writes (``state.json``, ``scene``, ``particles.csv``, ``contacts.csv``,
 ``summary.json``, ...), reached once the file's temporary copy is complete and
 before it is renamed into place -- the worst moment for a crash.

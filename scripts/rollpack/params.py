@@ -71,6 +71,10 @@ DEFAULTS = dict(
                                 # at which the settled column stands -column_width times as high as it is wide
     base_length=-1.0,           # scenario=repose: length of the rough base the heap spreads on [m]; negative: that
                                 # multiple of the shortest base accepted (rollpack.repose.column_geometry)
+    tilt_rate=10.0,             # scenario=avalanche: how fast the box tilts [deg/s]
+    layer_aspect=4.0,           # scenario=avalanche: box width over the settled layer's height [-]
+    avalanche_drop=1.0,         # scenario=avalanche: the tilt ends (the layer has avalanched) when its surface's angle
+                                # to the horizontal is this far [deg] below the steepest it stood at
 )
 
 #: packing's preparation methods, and the parameters only that method reads: a run of another method that
@@ -81,7 +85,8 @@ METHODS = {"deposition": (), "isotropic": ("sigma_iso",), "pluviation": ("pluvia
 #: and strain; repose's column and base)
 SCENARIO_PARAMS = {"packing": ("method",),
                    "biaxial": ("method", "sigma_confining", "strain_rate", "axial_strain_max"),
-                   "repose": ("column_width", "base_length")}
+                   "repose": ("column_width", "base_length"),
+                   "avalanche": ("tilt_rate", "layer_aspect", "avalanche_drop")}
 #: the largest inertial number a biaxial shear may start with: quasi-static below it
 INERTIAL_NUMBER_MAX = 1.0e-3
 
@@ -180,6 +185,9 @@ RULES = [
     ("verlet_dist", lambda p: p["verlet_dist"] != 0, "must be nonzero"),
     ("column_width", lambda p: p["column_width"] != 0, "must be nonzero"),
     ("base_length", lambda p: p["base_length"] != 0, "must be nonzero"),
+    ("tilt_rate", lambda p: p["tilt_rate"] > 0, "must be > 0 [deg/s]"),
+    ("layer_aspect", lambda p: p["layer_aspect"] > 0, "must be > 0"),
+    ("avalanche_drop", lambda p: p["avalanche_drop"] > 0, "must be > 0 [deg]"),
 ]
 
 

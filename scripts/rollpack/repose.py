@@ -105,6 +105,21 @@ def check(p: dict) -> None:
                              f"height/tan {MIN_REPOSE_DEG:g} deg); lengthen the base or narrow the column")
 
 
+def base_row(p: dict, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """The rough base (module docstring): centres x and radii r [m] of disks side by side from x = 0,
+    BASE_GAP*d_min apart, diameters uniform in [d_min, d_max] from the stream (seed, BASE_STREAM), up to
+    the first disk that reaches `length` [m]. Their centres are at y = r (bottoms on y = 0)."""
+    gap = BASE_GAP * p["d_min"]
+    rng = np.random.default_rng([p["seed"], BASE_STREAM])
+    r = 0.5 * rng.uniform(p["d_min"], p["d_max"], size=int(length / p["d_min"]) + 2)
+    x = np.empty(len(r))
+    x[0] = gap + r[0]
+    for k in range(1, len(r)):
+        x[k] = x[k - 1] + r[k - 1] + gap + r[k]
+    last = int(np.argmax(x + r >= length))  # the first disk that reaches the base's length
+    return x[:last + 1], r[:last + 1]
+
+
 def layout(p: dict) -> dict:
     """The base and the gate, a pure function of the parameters (the build, the controls and the
     steady bound all read it, before and after a resume): the base disks' centres x, y and radii r
@@ -113,14 +128,7 @@ def layout(p: dict) -> dict:
     height of the box the column is placed in."""
     g = column_geometry(p)
     gap = BASE_GAP * p["d_min"]
-    rng = np.random.default_rng([p["seed"], BASE_STREAM])
-    r = 0.5 * rng.uniform(p["d_min"], p["d_max"], size=int(g["base_length"] / p["d_min"]) + 2)
-    x = np.empty(len(r))
-    x[0] = gap + r[0]
-    for k in range(1, len(r)):
-        x[k] = x[k - 1] + r[k - 1] + gap + r[k]
-    last = int(np.argmax(x + r >= g["base_length"]))  # the first disk that reaches the base's length
-    x, r = x[:last + 1], r[:last + 1]
+    x, r = base_row(p, g["base_length"])
     gaps = x[:-1] + r[:-1] + 0.5 * gap
     gate = float(gaps[np.argmax(gaps >= g["width"])])
     area = p["n"] * mean_disk_area(p["d_min"], p["d_max"])

@@ -23,8 +23,9 @@ any scenario: enter (entry actions, checkpoint), loop (steps, sample, steady tes
 conditions, progress, periodic checkpoint), end (record, declared export, checkpoint).
 
 Scenarios are found by name in :data:`SCENARIOS` (the run parameter ``scenario``):
-``packing``, the study's, below, and ``repose`` (rollpack.repose: a column collapsed into a heap
-on a rough base, for its angle of repose). The study's:
+``packing``, the study's, below, ``repose`` (rollpack.repose: a column collapsed into a heap
+on a rough base, for its angle of repose), ``avalanche`` (rollpack.avalanche: a flat layer in a
+box tilted until it avalanches) and ``biaxial`` (rollpack.biaxial). The study's:
 
     placement -> deposition -> deposition_equilibrium -> [export deposited/]
               -> compression -> compression_equilibrium -> [export final state]
@@ -371,4 +372,4 @@ def get(name: str) -> Scenario:
 
 # The other experiments declare themselves with register(); imported last, since they build on the
 # declarations above (and import them from this module).
-from . import biaxial, repose  # noqa: E402,F401
+from . import avalanche, biaxial, repose  # noqa: E402,F401

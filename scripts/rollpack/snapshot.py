@@ -37,6 +37,8 @@ class Snapshot:
     contacts: dict | None = None  #: CONTACT_COLUMNS -> arrays (None when not asked for)
     #: gravity [m/s**2] along -y in the last step (engine.set_gravity may change it); None: unknown
     gravity: float | None = None
+    #: gravity [m/s**2] along +x in the last step (nonzero only in a tilted box)
+    gravity_x: float = 0.0
 
     @property
     def n_disks(self) -> int:
@@ -147,14 +149,15 @@ def motion_energy(s: Snapshot) -> float:
     return float(np.sum(trans) + np.sum(rot))
 
 
-def unbalanced_force(s: Snapshot, gravity: float) -> float:
-    """Mean |net force| on a free disk (contacts plus gravity [m/s**2]) over the mean
+def unbalanced_force(s: Snapshot, gravity: float, gravity_x: float = 0.0) -> float:
+    """Mean |net force| on a free disk (contacts plus gravity [m/s**2], `gravity` along -y and
+    `gravity_x` along +x) over the mean
     |contact force| of the contacts a free disk takes part in: 0 at static equilibrium,
     about 1 or more in free motion; NaN (undefined, written as an empty CSV field) while
     no such contact carries force. A blocked disk's net force is whatever holds it and
     says nothing of equilibrium."""
     b, c = s.bodies, s.contacts
-    net = np.hypot(b["fx"], b["fy"] - b["mass"] * gravity)
+    net = np.hypot(b["fx"] + b["mass"] * gravity_x if gravity_x else b["fx"], b["fy"] - b["mass"] * gravity)
     f = np.hypot(c["fn"], c["ft"])
     free = s.free()
     if free is not None:

@@ -24,7 +24,8 @@ An engine is built from the run's :class:`~rollpack.model.ContactModel` and
   move (every degree of freedom blocked, velocities zero: a rough base, a parked
   reservoir) until released (``blocked=False``, at rest); snapshots say which
   (Snapshot.bodies["blocked"]) and the measures leave them out (rollpack.snapshot);
-* ``set_gravity(g)``: gravity [m/s^2] along -y from the next step (0: off);
+* ``set_gravity(g, gx=0)``: gravity [m/s^2] from the next step, g along -y (0: off) and gx
+  along +x (a box tilted by t: g*cos t and g*sin t; rollpack.avalanche);
 * ``set_damp_gravity(on)``: local damping acts on the whole force (True) or spares gravity;
 
 Every one of these is state the checkpoint carries (native bit for bit, YADE in its scene

@@ -152,8 +152,8 @@ class NativeEngine:
         for i in np.atleast_1d(np.asarray(ids, dtype=int)).tolist():
             self._e.block_disk(int(i), bool(blocked))
 
-    def set_gravity(self, gravity: float) -> None:
-        self._e.set_gravity(float(gravity))
+    def set_gravity(self, gravity: float, gravity_x: float = 0.0) -> None:
+        self._e.set_gravity(float(gravity), float(gravity_x))
 
     def set_damp_gravity(self, on: bool) -> None:
         self._e.set_damp_gravity(bool(on))
@@ -212,7 +212,7 @@ class NativeEngine:
                                    c["cx"], c["cy"], c["nx"], c["ny"], c["overlap"],
                                    (c["normal_force_x"], c["normal_force_y"]),
                                    (c["shear_force_x"], c["shear_force_y"]), c["theta_r"], c["moment"], c["kr"])
-        return Snapshot(self.iter, self.time, bodies, walls, cols, float(self._e.gravity))
+        return Snapshot(self.iter, self.time, bodies, walls, cols, float(self._e.gravity), float(self._e.gravity_x))
 
     # -- saving -----------------------------------------------------------------
 

@@ -58,6 +58,7 @@ class StandInEngine:
         self.model, self.dynamics = model, dynamics
         self.damp_gravity = dynamics.damp_gravity
         self.gravity = dynamics.gravity  #: [m/s^2], along -y
+        self.gravity_x = 0.0  #: [m/s^2], along +x (a tilted box)
         self.walls: dict[str, int] = {}  #: name -> body id (after the disks)
         self.wall_pos: dict[str, float] = {}
         self.wall_vel: dict[str, float] = {}  #: name -> fixed velocity [m/s] along its axis
@@ -150,8 +151,8 @@ class StandInEngine:
         else:
             self._lay(self.wall_pos.get("right", float(np.max(self.x + self.r))))
 
-    def set_gravity(self, gravity: float) -> None:
-        self.gravity = float(gravity)
+    def set_gravity(self, gravity: float, gravity_x: float = 0.0) -> None:
+        self.gravity, self.gravity_x = float(gravity), float(gravity_x)
 
     def set_damp_gravity(self, on: bool) -> None:
         self.damp_gravity = bool(on)
@@ -256,7 +257,7 @@ class StandInEngine:
         walls = {k: dict(position=self.wall_pos[k], velocity=self._wall_velocity(k), fx=forces[k][0],
                          fy=forces[k][1]) for k in self.walls}
         return Snapshot(self._iter, self._time, bodies, walls, self._contacts() if contacts else None,
-                        self.gravity)
+                        self.gravity, self.gravity_x)
 
     # -- saving -----------------------------------------------------------------
 
@@ -267,7 +268,7 @@ class StandInEngine:
     def save(self, path: str) -> None:
         state = dict(engine=self.name, version=self.version, law=self.model.record(),
                      dynamics=self._dynamics_record(self.dynamics), iter=self._iter, time=self._time,
-                     damp_gravity=self.damp_gravity, gravity=self.gravity, walls=self.walls,
+                     damp_gravity=self.damp_gravity, gravity=self.gravity, gravity_x=self.gravity_x, walls=self.walls,
                      wall_pos=self.wall_pos, wall_vel=self.wall_vel, servos=self.servos, next_wall=self._next_wall,
                      blocked=self.blocked.tolist(),
                      **{k: getattr(self, k).tolist() for k in ("x", "y", "r", "tx", "ty")})
@@ -297,6 +298,7 @@ class StandInEngine:
             eng.servos = {"top": dict(st["servo"], current=float(st["top_force"]))}
         eng.wall_vel = {k: float(v) for k, v in st.get("wall_vel", {}).items()}
         eng.gravity = float(st.get("gravity", dynamics.gravity))
+        eng.gravity_x = float(st.get("gravity_x", 0.0))
         eng._next_wall = int(st.get("next_wall", len(eng.walls)))
         eng.blocked = np.array(st.get("blocked", [False] * len(eng.r)), dtype=bool)
         return eng

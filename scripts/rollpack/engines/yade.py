@@ -166,8 +166,8 @@ class YadeEngine:
                 s.vel = (0.0, 0.0, 0.0)
                 s.angVel = (0.0, 0.0, 0.0)
 
-    def set_gravity(self, gravity: float) -> None:
-        self.newton.gravity = (0.0, -float(gravity), 0.0)
+    def set_gravity(self, gravity: float, gravity_x: float = 0.0) -> None:
+        self.newton.gravity = (float(gravity_x), -float(gravity), 0.0)
 
     @property
     def collider(self):
@@ -267,7 +267,8 @@ class YadeEngine:
             c = list(zip(*c)) if c else [[] for _ in range(15)]
             cols = contact_columns(c[0], c[1], c[2], {v: k for k, v in self.walls.items()}, c[3], c[4], c[5], c[6],
                                    c[7], (c[8], c[9]), (c[10], c[11]), c[12], c[13], c[14])
-        return Snapshot(self.iter, self.time, bodies, walls, cols, -float(self.newton.gravity[1]))
+        return Snapshot(self.iter, self.time, bodies, walls, cols, -float(self.newton.gravity[1]),
+                        float(self.newton.gravity[0]))
 
     # -- saving -----------------------------------------------------------------
 
