@@ -137,8 +137,10 @@ methods: setup $(YADE_SETUP)
 biaxial: setup $(YADE_SETUP)
 	$(call study,params/biaxial.table,biaxial,$(if $(wildcard docs/seeds/summary.csv),--reference docs/seeds))
 
-# the angle of repose (params/repose.table: the same 16 points as biaxial, 3 seeds, 1,000 disks), in docs/repose/
+# the angle of repose (params/repose.table: the same 16 points as biaxial, 3 seeds, 1,000 disks, damping 0.02), in
+# docs/repose/, and how it depends on the damping (params/repose-damping.table), in docs/repose-damping/
 repose: setup $(YADE_SETUP)
+	$(call study,params/repose-damping.table,repose-damping)
 	$(call study,params/repose.table,repose)
 
 # one (b, mu) at 1,000 to 19,186 disks, over seeds (params/size.table), with the full-size seed 1

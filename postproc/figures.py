@@ -560,6 +560,30 @@ def avalanche_vs_b(groups: pd.DataFrame, published: dict, stem, formats=("png",)
     return save(fig, stem, formats)
 
 
+def repose_vs_damping(runs: pd.DataFrame, fits: pd.DataFrame, published: dict, stem, formats=("png",)):
+    """Every heap's angle of repose against the local damping it came to rest under, one colour per
+    (μ, b), with each (μ, b)'s least-squares line extended to no damping and the published points."""
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    keys = sorted({(r.mu, r.b) for r in runs.itertuples()})
+    colour = _colours(keys, "viridis")
+    for mu, b in keys:
+        d = runs[(runs["mu"] == mu) & (runs["b"] == b)]
+        ax.plot(d["damping"], d["repose_angle_deg"], "o", ms=4, mfc="none", color=colour[(mu, b)],
+                label=f"μ = {mu:g}, b = {b:g}")
+        f = fits[(fits["mu"] == mu) & (fits["b"] == b)]
+        if len(f):
+            xs = np.array([0.0, float(d["damping"].max())])
+            ax.plot(xs, f["angle_undamped"].iloc[0] + f["slope"].iloc[0] * xs, "-", lw=0.8, color=colour[(mu, b)])
+    for (mu, b), deg in published.items():
+        ax.plot([0.0], [deg], "k*", ms=9, label=f"published, μ = {mu:g}, b = {b:g} (rigid disks)")
+    ax.set_xlabel("local damping the heap came to rest under [–]")
+    ax.set_ylabel("angle of repose [°]")
+    ax.set_xlim(left=-0.005)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
 def repose_vs_b(groups: pd.DataFrame, published: dict, stem, formats=("png",)):
     """The angle of repose against b, one line per μ (mean ± std over seeds), with published points."""
     fig, ax = plt.subplots(figsize=(5.5, 4))

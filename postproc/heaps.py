@@ -23,6 +23,8 @@ from . import io
 from .aggregate import COMPARISON_MD, GROUPED_CSV, SUMMARY_CSV, _trend
 from .errors import PostprocError
 
+#: the local damping of a run whose summary.json does not name it: the study's
+DAMPING_UNRECORDED = 0.2
 #: per-run keys of postproc.repose carried into summary.csv
 KEYS = ("repose_angle_deg", "repose_angle_stderr_deg", "repose_fit_points", "repose_fit_r2", "heap_height",
         "toe_x", "n_caught", "heap_held")
@@ -36,39 +38,81 @@ def heap_runs(runs: pd.DataFrame, analyses: dict) -> pd.DataFrame:
     for _, r in runs[runs["error"] == ""].iterrows():
         a = analyses.get(r["run"], {})
         rows.append({"run": r["run"], "b": r["b"], "mu": r["mu"], "seed": r["seed"], "n": r["n"],
-                     **{k: a.get(k) for k in KEYS}})
+                     # the local damping the heap came to rest under (a run parameter; the study's 0.2 if unrecorded)
+                     "damping": r.get("damping", DAMPING_UNRECORDED), **{k: a.get(k) for k in KEYS}})
     t = pd.DataFrame(rows)
-    for k in KEYS[:-1]:
+    for k in KEYS[:-1] + ("damping",):
         t[k] = pd.to_numeric(t[k], errors="coerce")
+    t["damping"] = t["damping"].fillna(DAMPING_UNRECORDED)
     return t
 
 
+def _by(t: pd.DataFrame) -> list:
+    """What a heap's angle is grouped by: (μ, b), and the damping too when the runs differ in it."""
+    return ["mu", "b"] + (["damping"] if t["damping"].nunique() > 1 else [])
+
+
 def grouped(t: pd.DataFrame) -> pd.DataFrame:
-    g = t.groupby(["mu", "b"])["repose_angle_deg"].agg(["mean", "std", "count"])
+    by = _by(t)
+    g = t.groupby(by)["repose_angle_deg"].agg(["mean", "std", "count"])
     g.columns = [f"repose_angle_deg_{c}" for c in g.columns]
-    g["repose_angle_stderr_deg_mean"] = t.groupby(["mu", "b"])["repose_angle_stderr_deg"].mean()
-    g["n_caught_mean"] = t.groupby(["mu", "b"])["n_caught"].mean()
-    return g.reset_index()
+    g["repose_angle_stderr_deg_mean"] = t.groupby(by)["repose_angle_stderr_deg"].mean()
+    g["n_caught_mean"] = t.groupby(by)["n_caught"].mean()
+    g = g.reset_index()
+    if "damping" not in g:
+        g["damping"] = t["damping"].iloc[0]
+    return g
+
+
+def damping_fits(t: pd.DataFrame) -> pd.DataFrame:
+    """Per (μ, b) run at several dampings: the least-squares line of every run's angle against the
+    damping (scipy.stats.linregress): its slope [deg per unit damping] and its intercept, the angle
+    extrapolated to no damping [deg], each with its standard error."""
+    from scipy import stats
+    rows = []
+    for (mu, b), d in t.dropna(subset=["repose_angle_deg"]).groupby(["mu", "b"]):
+        if d["damping"].nunique() < 2:
+            continue
+        f = stats.linregress(d["damping"], d["repose_angle_deg"])
+        rows.append(dict(mu=mu, b=b, runs=len(d), slope=f.slope, slope_stderr=f.stderr, angle_undamped=f.intercept,
+                         angle_undamped_stderr=f.intercept_stderr))
+    return pd.DataFrame(rows)
 
 
 def markdown(t: pd.DataFrame, g: pd.DataFrame) -> str:
     n = t["n"].dropna().unique()
-    lines = ["# Heaps: the angle of repose against rolling resistance", "",
-             f"{len(t)} runs" + (f" of {int(n[0]):,} disks" if len(n) == 1 else "") + "; the angle is the slope of a line "
-             "fitted to the heap's free surface between 15 % and 85 % of its height (postproc.repose); mean ± sample "
-             "std over seeds, and the mean of the single fits' standard errors.", "",
-             "| μ | b | runs | angle [°] | fit se [°] | caught |", "|---|---|---|---|---|---|"]
-    for _, r in g.sort_values(["mu", "b"]).iterrows():
+    varied = "damping" in _by(t)
+    dampings = ", ".join(f"{d:g}" for d in sorted(t["damping"].unique()))
+    lines = ["# Heaps: the angle of repose against rolling resistance" + (" and damping" if varied else ""), "",
+             f"{len(t)} runs" + (f" of {int(n[0]):,} disks" if len(n) == 1 else "") + f", local damping {dampings}; "
+             "the angle is the slope of a line fitted to the heap's free surface between 15 % and 85 % of its height "
+             "(postproc.repose); mean ± sample std over seeds, and the mean of the single fits' standard errors.", "",
+             "| μ | b |" + (" damping |" if varied else "") + " runs | angle [°] | fit se [°] | caught |",
+             "|---|---|" + ("---|" if varied else "") + "---|---|---|---|"]
+    for _, r in g.sort_values(_by(t)).iterrows():
         sd = r["repose_angle_deg_std"]
-        lines.append(f"| {r['mu']:g} | {r['b']:g} | {int(r['repose_angle_deg_count'])} | {r['repose_angle_deg_mean']:.1f}"
+        lines.append(f"| {r['mu']:g} | {r['b']:g} |" + (f" {r['damping']:g} |" if varied else "")
+                     + f" {int(r['repose_angle_deg_count'])} | {r['repose_angle_deg_mean']:.1f}"
                      + (f" ± {sd:.1f}" if np.isfinite(sd) else "") + f" | {r['repose_angle_stderr_deg_mean']:.1f} | "
                      f"{r['n_caught_mean']:.1f} |")
-    verdict, detail = _trend(g.rename(columns={"repose_angle_deg_mean": "angle_mean"}), "angle", +1)
-    lines += ["", "## Does the angle grow with b?", "", f"{verdict} — {detail}", "", "## Published values", ""]
+    if varied:
+        fits = damping_fits(t)
+        lines += ["", "## How the angle depends on the damping", "",
+                  "Every run's angle against the damping it came to rest under, a least-squares line per (μ, b): "
+                  "its slope, and its intercept (the angle extrapolated to no damping), ± standard errors.", "",
+                  "| μ | b | runs | slope [° per unit damping] | angle at no damping [°] |", "|---|---|---|---|---|"]
+        for _, r in fits.iterrows():
+            lines.append(f"| {r['mu']:g} | {r['b']:g} | {int(r['runs'])} | {r['slope']:+.1f} ± {r['slope_stderr']:.1f} "
+                         f"| {r['angle_undamped']:.1f} ± {r['angle_undamped_stderr']:.1f} |")
+    else:
+        verdict, detail = _trend(g.rename(columns={"repose_angle_deg_mean": "angle_mean"}), "angle", +1)
+        lines += ["", "## Does the angle grow with b?", "", f"{verdict} — {detail}"]
+    lines += ["", "## Published values", ""]
     for (mu, b), deg in PUBLISHED.items():
         m = g[np.isclose(g["mu"], mu) & np.isclose(g["b"], b)]
-        ours = (f"{m['repose_angle_deg_mean'].iloc[0]:.1f}° ± {m['repose_angle_deg_std'].iloc[0]:.1f}°"
-                if len(m) else "not run")
+        ours = ("; ".join((f"damping {r['damping']:g}: " if varied else "") + f"{r['repose_angle_deg_mean']:.1f}°"
+                          + (f" ± {r['repose_angle_deg_std']:.1f}°" if np.isfinite(r["repose_angle_deg_std"]) else "")
+                          for _, r in m.iterrows()) if len(m) else "not run")
         lines.append(f"* μ = {mu:g}, b = {b:g} (rigid disks, no rolling resistance): about {deg:g}° for a heap "
                      f"(Deboeuf et al., Powders & Grains 2005); ours {ours}.")
     held = t["heap_held"].astype(str).str.lower().isin(("true", "1"))
@@ -87,7 +131,10 @@ def aggregate_heaps(sweep: Path, runs: pd.DataFrame, analyses: dict, formats=("p
     io.write_csv(sweep / GROUPED_CSV, g)
     io.write_text(sweep / COMPARISON_MD, markdown(t, g))
     from . import figures
-    figs = figures.repose_vs_b(g, PUBLISHED, sweep / "figures" / "repose_vs_b", formats)
+    if "damping" in _by(t):
+        figs = figures.repose_vs_damping(t, damping_fits(t), PUBLISHED, sweep / "figures" / "repose_vs_damping", formats)
+    else:
+        figs = figures.repose_vs_b(g, PUBLISHED, sweep / "figures" / "repose_vs_b", formats)
     return {"runs": t, "groups": g, "figures": figs, "n_runs": len(t), "n_skipped": int((runs["error"] != "").sum())}
 
 

@@ -345,7 +345,7 @@ def test_a_repose_run_is_bit_for_bit_the_same_on_native_and_yade(tmp_path, monke
 # ------------------------------------------------------------------ a sweep of heaps
 
 
-def heap_folder(folder, angle, b, mu, seed, engine="native"):
+def heap_folder(folder, angle, b, mu, seed, engine="native", damping=None):
     """A synthetic repose run folder whose heap slopes at `angle` degrees."""
     os.makedirs(folder, exist_ok=True)
     x, y, r, _ = synthetic_heap(angle, seed=seed, height=0.02)
@@ -355,7 +355,8 @@ def heap_folder(folder, angle, b, mu, seed, engine="native"):
     pd.DataFrame(dict(id=np.arange(len(x)), x=x, y=y, radius=r, mass=1.0, angle=0.0, vx=0.0, vy=0.0,
                       omega=0.0)).to_csv(os.path.join(folder, "particles.csv"), index=False, float_format="%.17g")
     summary = dict(scenario="repose", state="final", width=0.05, height=0.02, d_max=D_MAX, b=b, mu=mu, n=n_heap,
-                   seed=seed, base_ids=list(range(n_heap, len(x))), caught_ids=[], converged=True, engine=engine)
+                   seed=seed, base_ids=list(range(n_heap, len(x))), caught_ids=[], converged=True, engine=engine,
+                   **({} if damping is None else dict(damping=damping)))
     with open(os.path.join(folder, "summary.json"), "w") as f:
         json.dump(summary, f)
     from postproc.__main__ import main as postproc_main
@@ -396,3 +397,28 @@ def test_a_folder_of_heaps_and_packings_is_listed_not_misreported(tmp_path):
     assert postproc_main(["aggregate", str(tmp_path), "--no-run-figures"]) == 0
     assert "several scenarios (packing, repose)" in (tmp_path / "comparison.md").read_text()
     assert len(pd.read_csv(tmp_path / "summary.csv")) == 2
+
+
+def test_a_sweep_of_heaps_at_several_dampings_is_grouped_by_it_and_extrapolated_to_none(tmp_path):
+    from postproc.__main__ import main as postproc_main
+    # an angle that falls by 60 deg per unit damping from 15 deg at none, at two points
+    for mu, b, a0 in ((0.5, 0.0, 15.0), (0.08, 0.0, 10.0)):
+        for d in (0.2, 0.1, 0.05, 0.02):
+            for seed in (1, 2):
+                heap_folder(str(tmp_path / f"mu={mu}_d={d}_s={seed}"), a0 + 60 * d, b, mu, seed, damping=d)
+    assert postproc_main(["aggregate", str(tmp_path), "--no-run-figures"]) == 0
+    g = pd.read_csv(tmp_path / "summary_grouped.csv")
+    assert len(g) == 8 and set(g["damping"]) == {0.2, 0.1, 0.05, 0.02}
+    at = g[g["mu"] == 0.5].sort_values("damping")
+    np.testing.assert_allclose(at["repose_angle_deg_mean"], [16.2, 18.0, 21.0, 27.0], atol=1e-6)
+    md = (tmp_path / "comparison.md").read_text()
+    assert "How the angle depends on the damping" in md and "| 0.5 | 0 | 8 | +60.0" in md and "| 15.0 ± 0.0 |" in md
+    assert "damping 0.02: 16.2°" in md  # beside the published 15 deg, at each damping
+    assert (tmp_path / "figures" / "repose_vs_damping.png").stat().st_size > 0
+    # one damping throughout: grouped by (mu, b) alone, the damping named
+    one = tmp_path / "one"
+    heap_folder(str(one / "a"), 20.0, 0.0, 0.36, 1, damping=0.02)
+    heap_folder(str(one / "b"), 22.0, 0.05, 0.36, 1, damping=0.02)
+    assert postproc_main(["aggregate", str(one), "--no-run-figures"]) == 0
+    assert "local damping 0.02" in (one / "comparison.md").read_text()
+    assert (one / "figures" / "repose_vs_b.png").exists()
