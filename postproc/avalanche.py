@@ -34,7 +34,7 @@ from scipy import stats
 
 from . import io
 from .errors import PostprocError
-from .repose import MIN_POINTS, free_surface
+from .repose import BASE, FREE, MIN_POINTS, draw_disks, free_surface
 
 #: the part of the box's width left out of the rest-angle fit next to each wall
 WALL_MARGIN = 0.1
@@ -149,17 +149,11 @@ def analyze_run(run_dir, figures: bool = True) -> dict:
 def avalanche_figure(particles, summary: dict, history: pd.DataFrame, analysis: dict, stem, formats=("png",)):
     """Left: the layer at rest after the avalanche, in the box's frame, with its surface points, the
     fitted ones and the line. Right: the surface's angle against the tilt, and the avalanche angle."""
-    from matplotlib.collections import EllipseCollection
-
     from .figures import plt, save
     layer = layer_disks(particles, summary)
     base = particles[particles["id"].isin(summary["base_ids"])]
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 3.8), gridspec_kw=dict(width_ratios=[2.2, 1]))
-    for df, colour in ((layer, (0.75, 0.82, 0.95, 1)), (base, (0.35, 0.35, 0.35, 1))):
-        d = 2 * df["radius"].to_numpy(float)
-        ax.add_collection(EllipseCollection(d, d, np.zeros_like(d), units="xy", offsets=df[["x", "y"]].to_numpy(float),
-                                            offset_transform=ax.transData, facecolors=[colour], edgecolors="0.5",
-                                            linewidths=0.2))
+    draw_disks(ax, ((layer, FREE), (base, BASE)))
     s = analysis["surface"]
     xs, tops, used = (np.asarray(s[k], dtype=float) for k in ("x", "top", "used"))
     ax.plot(xs, tops, "k.", ms=3, label="surface (highest top per column of d_max)")

@@ -122,20 +122,25 @@ def markdown(t: pd.DataFrame, g: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _write(sweep: Path, runs: pd.DataFrame, t: pd.DataFrame, g: pd.DataFrame, md: str, figs: list) -> dict:
+    """summary.csv, summary_grouped.csv and comparison.md of a sweep of angles; aggregate's result."""
+    io.write_csv(sweep / SUMMARY_CSV, t)
+    io.write_csv(sweep / GROUPED_CSV, g)
+    io.write_text(sweep / COMPARISON_MD, md)
+    return {"runs": t, "groups": g, "figures": figs, "n_runs": len(t), "n_skipped": int((runs["error"] != "").sum())}
+
+
 def aggregate_heaps(sweep: Path, runs: pd.DataFrame, analyses: dict, formats=("png",)) -> dict:
     t = heap_runs(runs, analyses)
     if t.empty:
         raise PostprocError(f"{sweep}: no heap could be analysed")
     g = grouped(t)
-    io.write_csv(sweep / SUMMARY_CSV, t)
-    io.write_csv(sweep / GROUPED_CSV, g)
-    io.write_text(sweep / COMPARISON_MD, markdown(t, g))
     from . import figures
     if "damping" in _by(t):
         figs = figures.repose_vs_damping(t, damping_fits(t), PUBLISHED, sweep / "figures" / "repose_vs_damping", formats)
     else:
         figs = figures.repose_vs_b(g, PUBLISHED, sweep / "figures" / "repose_vs_b", formats)
-    return {"runs": t, "groups": g, "figures": figs, "n_runs": len(t), "n_skipped": int((runs["error"] != "").sum())}
+    return _write(sweep, runs, t, g, markdown(t, g), figs)
 
 
 #: per-run keys of postproc.avalanche carried into a tilted-box sweep's summary.csv
@@ -205,9 +210,6 @@ def aggregate_avalanches(sweep: Path, runs: pd.DataFrame, analyses: dict, format
     if t.empty:
         raise PostprocError(f"{sweep}: no tilted box could be analysed")
     g = avalanche_grouped(t)
-    io.write_csv(sweep / SUMMARY_CSV, t)
-    io.write_csv(sweep / GROUPED_CSV, g)
-    io.write_text(sweep / COMPARISON_MD, avalanche_markdown(t, g))
     from . import figures
     figs = figures.avalanche_vs_b(g, PUBLISHED_AVALANCHE, sweep / "figures" / "avalanche_vs_b", formats)
-    return {"runs": t, "groups": g, "figures": figs, "n_runs": len(t), "n_skipped": int((runs["error"] != "").sum())}
+    return _write(sweep, runs, t, g, avalanche_markdown(t, g), figs)

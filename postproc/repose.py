@@ -144,20 +144,28 @@ def analyze_run(run_dir, figures: bool = True) -> dict:
     return analysis
 
 
-def heap_figure(particles, summary: dict, analysis: dict, stem, formats=("png",)):
-    """The heap (base dark, caught disks red), every surface point, the fitted ones and the line."""
-    from matplotlib.collections import EllipseCollection
+#: fill colours of draw_disks: the free disks, the base, the caught disks
+FREE, BASE, CAUGHT = (0.75, 0.82, 0.95, 1), (0.35, 0.35, 0.35, 1), (0.9, 0.3, 0.3, 1)
 
-    from .figures import plt, save
-    heap, base = heap_disks(particles, summary)
-    caught = particles[particles["id"].isin(summary.get("caught_ids") or [])]
-    fig, ax = plt.subplots(figsize=(9, 4))
-    for df, colour in ((heap, (0.75, 0.82, 0.95, 1)), (base, (0.35, 0.35, 0.35, 1)), (caught, (0.9, 0.3, 0.3, 1))):
+
+def draw_disks(ax, groups) -> None:
+    """Each (DataFrame of disks with x, y, radius [m], fill colour) of `groups` drawn to scale on `ax`."""
+    from matplotlib.collections import EllipseCollection
+    for df, colour in groups:
         if len(df):
             d = 2 * df["radius"].to_numpy(float)
             ax.add_collection(EllipseCollection(d, d, np.zeros_like(d), units="xy",
                                                 offsets=df[["x", "y"]].to_numpy(float), offset_transform=ax.transData,
                                                 facecolors=[colour], edgecolors="0.5", linewidths=0.2))
+
+
+def heap_figure(particles, summary: dict, analysis: dict, stem, formats=("png",)):
+    """The heap (base dark, caught disks red), every surface point, the fitted ones and the line."""
+    from .figures import plt, save
+    heap, base = heap_disks(particles, summary)
+    caught = particles[particles["id"].isin(summary.get("caught_ids") or [])]
+    fig, ax = plt.subplots(figsize=(9, 4))
+    draw_disks(ax, ((heap, FREE), (base, BASE), (caught, CAUGHT)))
     s = analysis["surface"]
     xs, hs, used = (np.asarray(s[k], dtype=float) for k in ("x", "height", "used"))
     base_top = analysis["base_top_y"]

@@ -58,11 +58,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import engines
 from . import snapshot as snap
 from .params import ParameterError, mean_disk_area
-from .placement import number_by_column, place_disks
-from .repose import BASE_GAP, COLUMN_NU, PLACEMENT_FILLING, base_row
+from .repose import BASE_GAP, COLUMN_NU, PLACEMENT_FILLING, base_row, disks_on_base
 from .scenario import DampGravity, Phase, Scenario, lifting_energy, register
 
 #: the steepest tilt [deg] the tilt phase must be able to reach within max_phase_time
@@ -117,15 +115,8 @@ def layer_of_disks(run):
     """Build step: the base (blocked), the layer's disks above it, the two walls; the started engine."""
     p, lay = run.p, _layout(run)
     t0 = time.time()
-    x, y, r = place_disks(p["n"], lay["right_x"], lay["placement_height"], p["d_min"], p["d_max"], p["seed"])
-    x, y, r = number_by_column(x, y, r, 2 * p["d_max"])
-    y = y + lay["base_highest"]  # every layer disk above every base disk
-    eng = engines.create(p["engine"], run.model, run.dynamics, **engines.engine_options(p["engine"], p))
-    eng.add_disks(np.concatenate([x, lay["x"]]), np.concatenate([y, lay["y"]]), np.concatenate([r, lay["r"]]))
-    eng.add_wall("left", 0.0)
-    eng.add_wall("right", lay["right_x"])
-    eng.start()
-    eng.set_blocked(np.arange(p["n"], p["n"] + len(lay["r"])))
+    # every layer disk above every base disk
+    eng = disks_on_base(run, lay, lay["right_x"], lay["base_highest"], lay["right_x"])
     run.log(f"placed {p['n']} disks in a {lay['right_x'] * 1e3:.1f} x {lay['placement_height'] * 1e3:.1f} mm box "
             f"on a base of {len(lay['r'])} disks in {time.time() - t0:.1f} s")
     return eng

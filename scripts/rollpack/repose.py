@@ -149,17 +149,26 @@ def heap_of_disks(run):
     started engine."""
     p, lay = run.p, _layout(run)
     t0 = time.time()
-    x, y, r = place_disks(p["n"], lay["gate_x"], lay["placement_height"], p["d_min"], p["d_max"], p["seed"])
-    x, y, r = number_by_column(x, y, r, 2 * p["d_max"])
-    y = y + lay["under_column_top"]  # every column disk above every base disk under the column
-    eng = engines.create(p["engine"], run.model, run.dynamics, **engines.engine_options(p["engine"], p))
-    eng.add_disks(np.concatenate([x, lay["x"]]), np.concatenate([y, lay["y"]]), np.concatenate([r, lay["r"]]))
-    eng.add_wall("left", 0.0)
-    eng.add_wall("right", lay["gate_x"])
-    eng.start()
-    eng.set_blocked(np.arange(p["n"], p["n"] + len(lay["r"])))
+    eng = disks_on_base(run, lay, lay["gate_x"], lay["under_column_top"], lay["gate_x"])
     run.log(f"placed {p['n']} disks in a {lay['gate_x'] * 1e3:.1f} x {lay['placement_height'] * 1e3:.1f} mm column "
             f"on a base of {len(lay['r'])} disks, {lay['base_end_x'] * 1e3:.1f} mm long, in {time.time() - t0:.1f} s")
+    return eng
+
+
+def disks_on_base(run, lay: dict, width: float, above: float, right_wall: float):
+    """The started engine of a build on a rough base: the run's n disks placed at random (the packing's
+    placement, numbered by column) in a box `width` [m] wide and lay["placement_height"] high whose
+    bottom is at y = `above` [m], then the base's disks (lay's x, y, r: ids n..), blocked; a left
+    wall at x = 0 and a right one at `right_wall` [m]."""
+    p = run.p
+    x, y, r = place_disks(p["n"], width, lay["placement_height"], p["d_min"], p["d_max"], p["seed"])
+    x, y, r = number_by_column(x, y, r, 2 * p["d_max"])
+    eng = engines.create(p["engine"], run.model, run.dynamics, **engines.engine_options(p["engine"], p))
+    eng.add_disks(np.concatenate([x, lay["x"]]), np.concatenate([y + above, lay["y"]]), np.concatenate([r, lay["r"]]))
+    eng.add_wall("left", 0.0)
+    eng.add_wall("right", right_wall)
+    eng.start()
+    eng.set_blocked(np.arange(p["n"], p["n"] + len(lay["r"])))
     return eng
 
 
