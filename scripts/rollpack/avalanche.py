@@ -25,8 +25,9 @@ The phases (:func:`avalanche_phases`):
 
 * fill, fill_equilibrium: as repose's column (gravity on, the study's damping sparing gravity,
   then the whole force damped: static equilibrium);
-* tilt: the whole force damped (local damping never holds a disk its contacts do not, so the
-  tilt a static layer fails at is its contacts'); the tilt t = tilt_rate*(time in the phase),
+* tilt: the whole force damped, as in the equilibrium phases (the run's ``damping``: under the
+  study's 0.2 a slowly tilted layer creeps with the box instead of avalanching, under 0.02 it
+  avalanches; README); the tilt t = tilt_rate*(time in the phase),
   set after every history sample (:class:`TiltGravity`: gravity steps by tilt_rate*sample_interval,
   0.02 deg by default); ends, without the steady test, once the layer has avalanched
   (:class:`Avalanched`): its surface's angle to the horizontal has fallen more than
