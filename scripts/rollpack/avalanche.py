@@ -168,13 +168,12 @@ def surface_angle(run, s) -> float:
     x, top = b["x"][h], (b["y"] + b["radius"])[h]
     d, width = run.p["d_max"], _layout(run)["right_x"]
     col = np.floor(x / d).astype(np.int64)
-    highest = {}
-    for c, t in zip(col.tolist(), top.tolist()):
-        if t > highest.get(c, -math.inf):
-            highest[c] = t
-    cols = np.array(sorted(highest))
-    tops = np.array([highest[c] for c in cols.tolist()])
-    xc = (cols + 0.5) * d
+    lowest = int(col.min())
+    highest = np.full(int(col.max()) - lowest + 1, -np.inf)
+    np.maximum.at(highest, col - lowest, top)
+    filled = np.isfinite(highest)
+    tops = highest[filled]
+    xc = (np.flatnonzero(filled) + lowest + 0.5) * d
     lo, hi = SURFACE_WINDOW
     left = (xc >= lo * width) & (xc <= hi * width)
     right = (xc >= (1 - hi) * width) & (xc <= (1 - lo) * width)
