@@ -314,6 +314,9 @@ PYBIND11_MODULE(rollpack_native, m) {
              py::arg("period"), py::arg("outward") = 1)
         .def("stop_servo", &Engine::stop_servo, py::arg("wall_id"))
         .def("set_threads", &Engine::set_threads)
+        .def_property("simd", &Engine::simd, &Engine::set_simd,
+                      "the pair pass four pairs at a time (AVX2, angle rotation only); the same bits either way")
+        .def_property_readonly_static("cpu_has_avx2", [](py::object) { return Engine::cpu_has_avx2(); })
         .def("run", &Engine::run, py::call_guard<py::gil_scoped_release>())
         .def_property_readonly("iter", &Engine::iter)
         .def_property_readonly("time", &Engine::time)

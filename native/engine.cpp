@@ -3,7 +3,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
+
+#if ROLLPACK_X86
+#include <immintrin.h>
+#endif
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -15,6 +20,20 @@ Engine::Engine(ContactModel model, Dynamics dyn, double skin, Rotation rotation)
     : model_(model), dyn_(dyn), skin_(skin), rotation_(rotation), tan_phi_(std::tan(std::atan(model.mu))) {
     if (!(skin > 0)) throw std::invalid_argument("neighbour skin must be > 0");
     if (!(dyn.dt > 0)) throw std::invalid_argument("dt must be > 0");
+    simd_ = cpu_has_avx2();
+}
+
+bool Engine::cpu_has_avx2() {
+#if ROLLPACK_X86
+    return __builtin_cpu_supports("avx2");
+#else
+    return false;
+#endif
+}
+
+void Engine::set_simd(bool on) {
+    if (on && !cpu_has_avx2()) throw std::invalid_argument("this CPU has no AVX2: the vector pair pass cannot run");
+    simd_ = on;
 }
 
 void Engine::add_disks(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& r,
@@ -444,46 +463,234 @@ inline __attribute__((always_inline)) bool Engine::compute_wall_pair(std::size_t
 // ------------------------------------------------------------------ forces and motion
 
 template <bool Record, bool Routed>
-void Engine::pairs(std::size_t p0, std::size_t p1) {
-    // one pass over the candidates [p0, p1): each pair's force goes to its bodies as soon as it
-    // is known, in ascending pair index per body, the order YADE sums them in. Routed (more
-    // than one thread): a body summed in the gather gets nothing here, the pair's force is
-    // stored for it instead. The geometry kept for snapshots is written only when a snapshot
-    // can follow (Record).
+inline __attribute__((always_inline)) void Engine::one_pair(std::size_t p, ContactForce& f_scratch, ContactGeometry& g_scratch) {
+    // one candidate: its force goes to its bodies at once. Routed (more than one thread): a
+    // body summed in the gather gets nothing here, the pair's force is stored for it instead.
+    // The geometry kept for snapshots is written only when a snapshot can follow (Record).
     const int n = n_disks();
-    ContactForce f_scratch;
-    ContactGeometry g_scratch;
-    for (std::size_t p = p0; p < p1; ++p) {
-        const PairKey k = key_[p];
-        const uint8_t route = Routed ? uint8_t(flag_[p] & (kGatherI | kGatherJ)) : uint8_t(0);
-        ContactForce& c = (Record || route) ? force_[p] : f_scratch;
-        ContactGeometry& g = Record ? geom_[p] : g_scratch;
-        const int i = k.i, j = k.j;
-        if (j < n) {
-            if (!compute_disk_pair(p, c, g)) continue;
-            if (!(route & kGatherI)) {
-                Load& L = load_[i];
-                L.fx += c.fx; L.fy += c.fy; L.t += c.t1;
-                L.t += -c.mz;
-            }
-            if (!(route & kGatherJ)) {
-                Load& L = load_[j];
-                L.fx += -c.fx; L.fy += -c.fy; L.t += c.t2;
-                L.t += c.mz;
-            }
-        } else {
-            if (!compute_wall_pair(p, c, g)) continue;
-            if (!Routed) {
-                Wall& W = walls_[j - n];
-                W.fx += c.fx; W.fy += c.fy; W.t += c.t1;
-            }
-            if (!(route & kGatherI)) {
-                Load& L = load_[i];
-                L.fx += -c.fx; L.fy += -c.fy; L.t += c.t2;
-            }
+    const PairKey k = key_[p];
+    const uint8_t route = Routed ? uint8_t(flag_[p] & (kGatherI | kGatherJ)) : uint8_t(0);
+    ContactForce& c = (Record || route) ? force_[p] : f_scratch;
+    ContactGeometry& g = Record ? geom_[p] : g_scratch;
+    const int i = k.i, j = k.j;
+    if (j < n) {
+        if (!compute_disk_pair(p, c, g)) return;
+        if (!(route & kGatherI)) {
+            Load& L = load_[i];
+            L.fx += c.fx; L.fy += c.fy; L.t += c.t1;
+            L.t += -c.mz;
+        }
+        if (!(route & kGatherJ)) {
+            Load& L = load_[j];
+            L.fx += -c.fx; L.fy += -c.fy; L.t += c.t2;
+            L.t += c.mz;
+        }
+    } else {
+        if (!compute_wall_pair(p, c, g)) return;
+        if (!Routed) {
+            Wall& W = walls_[j - n];
+            W.fx += c.fx; W.fy += c.fy; W.t += c.t1;
+        }
+        if (!(route & kGatherI)) {
+            Load& L = load_[i];
+            L.fx += -c.fx; L.fy += -c.fy; L.t += c.t2;
         }
     }
 }
+
+template <bool Record, bool Routed>
+void Engine::pairs(std::size_t p0, std::size_t p1) {
+    // one pass over the candidates [p0, p1), in ascending pair index per body: the order YADE
+    // sums them in
+    ContactForce f_scratch;
+    ContactGeometry g_scratch;
+    for (std::size_t p = p0; p < p1; ++p) one_pair<Record, Routed>(p, f_scratch, g_scratch);
+}
+
+#if ROLLPACK_X86
+// The same pass, four consecutive candidates at a time in the four lanes of AVX2 registers, for
+// angle rotation and the steps that keep no geometry. Each lane evaluates the very expressions of
+// compute_disk_pair (the same operations in the same order, each correctly rounded as in scalar
+// code, and no multiply-add: the target enables AVX2 only, not FMA), and the forces are then
+// summed into the bodies lane by lane in ascending pair index. So every bit is the scalar pass's.
+// A pair that is not the common case takes the scalar path in its turn: a contact that forms or
+// ends in this step, a relative rotation that must be wrapped; a group of four with a wall pair
+// is all scalar.
+// rows (a0, a1, a2, a3) of four doubles each into columns: c_k = (a0[k], a1[k], a2[k], a3[k])
+__attribute__((target("avx2"), always_inline)) static inline void transpose4(__m256d a0, __m256d a1, __m256d a2, __m256d a3,
+                                                                           __m256d& c0, __m256d& c1, __m256d& c2, __m256d& c3) {
+    const __m256d t0 = _mm256_unpacklo_pd(a0, a1), t1 = _mm256_unpackhi_pd(a0, a1);
+    const __m256d t2 = _mm256_unpacklo_pd(a2, a3), t3 = _mm256_unpackhi_pd(a2, a3);
+    c0 = _mm256_permute2f128_pd(t0, t2, 0x20);
+    c1 = _mm256_permute2f128_pd(t1, t3, 0x20);
+    c2 = _mm256_permute2f128_pd(t0, t2, 0x31);
+    c3 = _mm256_permute2f128_pd(t1, t3, 0x31);
+}
+
+// the stepped fields of four bodies (each a 64-byte Body: x y vx vy | w r o0 o1), one per lane
+struct Lanes4 {
+    __m256d x, y, vx, vy, w, r, o0;
+};
+
+__attribute__((target("avx2"), always_inline)) static inline Lanes4 load_bodies(const double* bx, const int32_t* o) {
+    Lanes4 L;
+    __m256d unused;
+    transpose4(_mm256_load_pd(bx + o[0]), _mm256_load_pd(bx + o[1]), _mm256_load_pd(bx + o[2]), _mm256_load_pd(bx + o[3]),
+               L.x, L.y, L.vx, L.vy);
+    transpose4(_mm256_load_pd(bx + o[0] + 4), _mm256_load_pd(bx + o[1] + 4), _mm256_load_pd(bx + o[2] + 4),
+               _mm256_load_pd(bx + o[3] + 4), L.w, L.r, L.o0, unused);
+    return L;
+}
+
+template <bool Routed>
+__attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::size_t p1) {
+    const int n = n_disks();
+    ContactForce f_scratch;
+    ContactGeometry g_scratch;
+    const double* bx = reinterpret_cast<const double*>(body_.data());  // a Body is 8 doubles: field f of body i is bx[8*i + f]
+    static_assert(sizeof(Body) == 8 * sizeof(double), "Body must be 8 doubles");
+    static_assert(sizeof(ContactState) == 10 * sizeof(double), "ContactState must be 10 doubles");
+    static_assert(sizeof(PairKey) == 8, "PairKey must be two int32");
+    const __m256d zero = _mm256_setzero_pd(), half = _mm256_set1_pd(0.5), two = _mm256_set1_pd(2.0);
+    const __m256d signbit = _mm256_set1_pd(-0.0);
+    const __m256d pi = _mm256_set1_pd(M_PI), mpi = _mm256_set1_pd(-M_PI);
+    const __m256d dt = _mm256_set1_pd(dyn_.dt), tan_phi = _mm256_set1_pd(tan_phi_);
+    const __m256d kn_model = _mm256_set1_pd(model_.kn), b_model = _mm256_set1_pd(model_.b);
+    const __m256i split = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
+    const __m128i last_disk = _mm_set1_epi32(n - 1);
+    alignas(32) double FX[4], FY[4], T1[4], T2[4], MZ[4];
+    std::size_t p = p0;
+    for (; p + 4 <= p1; p += 4) {
+        const __m256i keys = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(&key_[p]));
+        const __m256i ij = _mm256_permutevar8x32_epi32(keys, split);
+        const __m128i vi = _mm256_castsi256_si128(ij), vj = _mm256_extracti128_si256(ij, 1);
+        uint32_t flags;
+        std::memcpy(&flags, &flag_[p], 4);
+        const __m256i real_bits = _mm256_and_si256(_mm256_cvtepu8_epi64(_mm_cvtsi32_si128(int(flags))),
+                                                   _mm256_set1_epi64x(kReal));
+        const __m256d real = _mm256_castsi256_pd(_mm256_cmpeq_epi64(real_bits, _mm256_set1_epi64x(kReal)));
+        const int real_m = _mm256_movemask_pd(real);
+        if (_mm_movemask_epi8(_mm_cmpgt_epi32(vj, last_disk))) {  // a wall pair: scalar
+            for (std::size_t q = p; q < p + 4; ++q) one_pair<false, Routed>(q, f_scratch, g_scratch);
+            continue;
+        }
+        alignas(16) int32_t I[4], J[4];
+        _mm_store_si128(reinterpret_cast<__m128i*>(I), _mm_slli_epi32(vi, 3));
+        _mm_store_si128(reinterpret_cast<__m128i*>(J), _mm_slli_epi32(vj, 3));
+        const Lanes4 B1 = load_bodies(bx, I), B2 = load_bodies(bx, J);
+        const __m256d x1 = B1.x, x2 = B2.x, y1 = B1.y, y2 = B2.y, r1 = B1.r, r2 = B2.r;
+        const __m256d dx = _mm256_sub_pd(x2, x1), dy = _mm256_sub_pd(y2, y1);
+        const __m256d D = _mm256_add_pd(r1, r2);
+        const __m256d d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+        // [3.1] a candidate that is not a contact becomes one unless D^2 - |d|^2 < 0
+        const __m256d apart = _mm256_cmp_pd(_mm256_sub_pd(_mm256_mul_pd(D, D), d2), zero, _CMP_LT_OQ);
+        // a pair that becomes a contact in this step takes the scalar path
+        const int forms_m = ~(real_m | _mm256_movemask_pd(apart)) & 15;
+        if ((real_m | forms_m) == 0) {  // no contact among the four
+            if (Routed)
+                for (int l = 0; l < 4; ++l)
+                    if (flag_[p + l] & (kGatherI | kGatherJ)) force_[p + l].active = false;
+            continue;
+        }
+        const double* cs = &state_[p].fsx;  // ContactState is 10 doubles: fsx fsy nox noy q10w q10z q20w q20z kn ks
+        // the four contact states (each 10 doubles: fsx fsy nox noy | q10w q10z q20w q20z | kn ks)
+        __m256d fsx0, fsy0, nox, noy, kn, ks, q10z, q20z;
+        transpose4(_mm256_loadu_pd(cs), _mm256_loadu_pd(cs + 10), _mm256_loadu_pd(cs + 20), _mm256_loadu_pd(cs + 30),
+                   fsx0, fsy0, nox, noy);
+        {
+            const __m256d q0 = _mm256_loadu_pd(cs + 4), q1 = _mm256_loadu_pd(cs + 14);
+            const __m256d q2 = _mm256_loadu_pd(cs + 24), q3 = _mm256_loadu_pd(cs + 34);
+            const __m256d h01 = _mm256_unpackhi_pd(q0, q1), h23 = _mm256_unpackhi_pd(q2, q3);
+            q10z = _mm256_permute2f128_pd(h01, h23, 0x20);
+            q20z = _mm256_permute2f128_pd(h01, h23, 0x31);
+            const __m256d k02 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(cs + 8)), _mm_loadu_pd(cs + 28), 1);
+            const __m256d k13 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(cs + 18)), _mm_loadu_pd(cs + 38), 1);
+            kn = _mm256_unpacklo_pd(k02, k13);
+            ks = _mm256_unpackhi_pd(k02, k13);
+        }
+        const __m256d L = _mm256_sqrt_pd(d2);
+        const __m256d nx = _mm256_div_pd(dx, L), ny = _mm256_div_pd(dy, L);
+        const __m256d pen = _mm256_sub_pd(D, L);
+        const __m256d fn = _mm256_mul_pd(kn, _mm256_sub_pd(pen, zero));
+        const __m256d o11 = B1.o0, o12 = B2.o0;
+        const __m256d bending = _mm256_sub_pd(_mm256_sub_pd(o11, q10z), _mm256_sub_pd(o12, q20z));
+        // [6.1] a contact ends (-fn > 0), or theta_r must be wrapped to [-pi, pi]: scalar
+        const __m256d odd = _mm256_or_pd(_mm256_cmp_pd(_mm256_xor_pd(fn, signbit), zero, _CMP_GT_OQ),
+                                         _mm256_or_pd(_mm256_cmp_pd(bending, pi, _CMP_GT_OQ),
+                                                      _mm256_cmp_pd(bending, mpi, _CMP_LT_OQ)));
+        const int scalar_m = forms_m | (_mm256_movemask_pd(odd) & real_m);
+        const int vector_m = real_m & ~scalar_m;
+        // geometry [3.2], [3.3]
+        const __m256d s1 = _mm256_sub_pd(r1, _mm256_mul_pd(half, pen));
+        const __m256d cpx = _mm256_add_pd(x1, _mm256_mul_pd(s1, nx)), cpy = _mm256_add_pd(y1, _mm256_mul_pd(s1, ny));
+        const __m256d o = _mm256_sub_pd(_mm256_mul_pd(nox, ny), _mm256_mul_pd(noy, nx));
+        // incident velocity with the ratcheting correction, and the shear increment
+        const __m256d vx1 = B1.vx, vx2 = B2.vx, vy1 = B1.vy, vy2 = B2.vy, w1 = B1.w, w2 = B2.w;
+        const __m256d alpha = _mm256_div_pd(D, _mm256_sub_pd(D, pen));
+        const __m256d ux = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(_mm256_sub_pd(vx2, vx1), alpha),
+                                                       _mm256_mul_pd(w2, _mm256_mul_pd(r2, ny))),
+                                         _mm256_mul_pd(w1, _mm256_mul_pd(r1, ny)));
+        const __m256d uy = _mm256_sub_pd(_mm256_sub_pd(_mm256_mul_pd(_mm256_sub_pd(vy2, vy1), alpha),
+                                                       _mm256_mul_pd(w2, _mm256_mul_pd(r2, nx))),
+                                         _mm256_mul_pd(w1, _mm256_mul_pd(r1, nx)));
+        const __m256d sn = _mm256_add_pd(_mm256_mul_pd(ux, nx), _mm256_mul_pd(uy, ny));
+        const __m256d dusx = _mm256_mul_pd(_mm256_sub_pd(ux, _mm256_mul_pd(sn, nx)), dt);
+        const __m256d dusy = _mm256_mul_pd(_mm256_sub_pd(uy, _mm256_mul_pd(sn, ny)), dt);
+        // the shear spring [6.1 steps 4-6]: carried into the new tangent plane, incremented, capped
+        const __m256d fsx1 = _mm256_sub_pd(fsx0, _mm256_mul_pd(fsy0, o));
+        const __m256d fsy1 = _mm256_add_pd(fsy0, _mm256_mul_pd(fsx0, o));
+        const __m256d fsx2 = _mm256_sub_pd(fsx1, _mm256_mul_pd(ks, dusx));
+        const __m256d fsy2 = _mm256_sub_pd(fsy1, _mm256_mul_pd(ks, dusy));
+        const __m256d norm = _mm256_sqrt_pd(_mm256_add_pd(_mm256_mul_pd(fsx2, fsx2), _mm256_mul_pd(fsy2, fsy2)));
+        // std::max(0.0, v) is (0 < v) ? v : 0.0; maxpd(v, 0) is (v > 0) ? v : 0: the same value
+        const __m256d fmax = _mm256_max_pd(_mm256_add_pd(zero, _mm256_mul_pd(fn, tan_phi)), zero);
+        const __m256d slide = _mm256_cmp_pd(norm, fmax, _CMP_GT_OQ);
+        const __m256d rho = _mm256_div_pd(fmax, norm);
+        const __m256d fsx = _mm256_blendv_pd(fsx2, _mm256_mul_pd(rho, fsx2), slide);
+        const __m256d fsy = _mm256_blendv_pd(fsy2, _mm256_mul_pd(rho, fsy2), slide);
+        // force on body 1, the torques of its two arms, the rolling moment
+        const __m256d fx = _mm256_sub_pd(_mm256_xor_pd(_mm256_mul_pd(fn, nx), signbit), fsx);
+        const __m256d fy = _mm256_sub_pd(_mm256_xor_pd(_mm256_mul_pd(fn, ny), signbit), fsy);
+        const __m256d a1x = _mm256_sub_pd(cpx, x1), a1y = _mm256_sub_pd(cpy, y1);
+        const __m256d a2x = _mm256_sub_pd(cpx, x2), a2y = _mm256_sub_pd(cpy, y2);
+        const __m256d t1 = _mm256_sub_pd(_mm256_mul_pd(a1x, fy), _mm256_mul_pd(a1y, fx));
+        const __m256d t2 = _mm256_xor_pd(_mm256_sub_pd(_mm256_mul_pd(a2x, fy), _mm256_mul_pd(a2y, fx)), signbit);
+        // rolling_stiffness: std::min(r1, r2) is (r2 < r1) ? r2 : r1, as minpd(r2, r1)
+        const __m256d arm = _mm256_mul_pd(_mm256_mul_pd(b_model, two), _mm256_min_pd(r2, r1));
+        const __m256d kr = _mm256_mul_pd(_mm256_mul_pd(kn_model, arm), arm);
+        const __m256d mz = _mm256_add_pd(zero, _mm256_mul_pd(kr, bending));
+        _mm256_store_pd(FX, fx); _mm256_store_pd(FY, fy);
+        _mm256_store_pd(T1, t1); _mm256_store_pd(T2, t2); _mm256_store_pd(MZ, mz);
+        __m256d row[4];  // (fsx, fsy, nox, noy) of each lane: the first 4 doubles of its ContactState
+        transpose4(fsx, fsy, nx, ny, row[0], row[1], row[2], row[3]);
+        for (int l = 0; l < 4; ++l) {
+            const std::size_t q = p + l;
+            const uint8_t route = Routed ? uint8_t(flag_[q] & (kGatherI | kGatherJ)) : uint8_t(0);
+            if (scalar_m >> l & 1) {
+                one_pair<false, Routed>(q, f_scratch, g_scratch);
+                continue;
+            }
+            if (!(vector_m >> l & 1)) {
+                if (route) force_[q].active = false;
+                continue;
+            }
+            _mm256_storeu_pd(&state_[q].fsx, row[l]);
+            if (route) force_[q] = ContactForce{FX[l], FY[l], T1[l], T2[l], MZ[l], true};
+            if (!(route & kGatherI)) {
+                Load& Li = load_[I[l] >> 3];
+                Li.fx += FX[l]; Li.fy += FY[l]; Li.t += T1[l];
+                Li.t += -MZ[l];
+            }
+            if (!(route & kGatherJ)) {
+                Load& Lj = load_[J[l] >> 3];
+                Lj.fx += -FX[l]; Lj.fy += -FY[l]; Lj.t += T2[l];
+                Lj.t += MZ[l];
+            }
+        }
+    }
+    for (; p < p1; ++p) one_pair<false, Routed>(p, f_scratch, g_scratch);
+}
+#endif
 
 void Engine::gather(int g0, int g1) {
     // the bodies routed to the gather: every pair's stored force, in ascending pair index
@@ -514,6 +721,9 @@ void Engine::gather(int g0, int g1) {
 }
 
 double Engine::integrate(int lo, int hi) {
+#if ROLLPACK_X86
+    if (vector_pass()) return integrate_avx2(lo, hi);
+#endif
     // leapfrog with Cundall's local damping [9]. In angle rotation two disks at a time, lane
     // by lane with the very expressions of the one-disk form below: two independent chains of
     // divisions in one stream of instructions, which one disk at a time leaves waiting.
@@ -553,6 +763,82 @@ double Engine::integrate(int lo, int hi) {
     for (; k < hi; ++k) d2max = std::max(d2max, integrate_one(k, dt, delta, gx, g, dg, have_ref));
     return d2max;
 }
+
+#if ROLLPACK_X86
+// one Cundall-damped acceleration component, four lanes: a*(1 - delta*sgn(a*(v + (dt/2)*a))),
+// sgn as kernels.hpp forms it ((t > 0) - (t < 0): exactly 1, -1 or +0)
+__attribute__((target("avx2"), always_inline)) static inline __m256d damped4(__m256d a, __m256d v, __m256d half_dt,
+                                                                           __m256d delta) {
+    const __m256d t = _mm256_mul_pd(a, _mm256_add_pd(v, _mm256_mul_pd(half_dt, a)));
+    const __m256d zero = _mm256_setzero_pd();
+    const __m256d sg = _mm256_sub_pd(_mm256_and_pd(_mm256_cmp_pd(t, zero, _CMP_GT_OQ), _mm256_set1_pd(1.0)),
+                                     _mm256_and_pd(_mm256_cmp_pd(t, zero, _CMP_LT_OQ), _mm256_set1_pd(1.0)));
+    return _mm256_mul_pd(a, _mm256_sub_pd(_mm256_set1_pd(1.0), _mm256_mul_pd(delta, sg)));
+}
+
+// velocity_update of kernels.hpp, four lanes
+__attribute__((target("avx2"), always_inline)) static inline __m256d velocity4(__m256d v, __m256d f, __m256d m, __m256d g,
+                                                                             __m256d dt, __m256d half_dt, __m256d delta,
+                                                                             bool damp_gravity) {
+    __m256d a = damp_gravity ? _mm256_add_pd(_mm256_div_pd(f, m), g) : _mm256_div_pd(f, m);
+    a = damped4(a, v, half_dt, delta);
+    if (!damp_gravity) a = _mm256_add_pd(a, g);
+    return _mm256_add_pd(v, _mm256_mul_pd(dt, a));
+}
+
+// The integrator in angle rotation, four disks at a time in the lanes of AVX2 registers, with
+// the one-disk expressions (integrate_one): the same bits. Four disks any of which is blocked
+// take the one-disk form.
+__attribute__((target("avx2"))) double Engine::integrate_avx2(int lo, int hi) {
+    const double dts = dyn_.dt, deltas = dyn_.damping;
+    const bool dg = dyn_.damp_gravity;
+    const bool have_ref = xref_.size() == body_.size();
+    const __m256d dt = _mm256_set1_pd(dts), half_dt = _mm256_set1_pd(0.5 * dts), delta = _mm256_set1_pd(deltas);
+    const __m256d g = _mm256_set1_pd(-dyn_.gravity), gx = _mm256_set1_pd(dyn_.gravity_x);
+    __m256d d2max4 = _mm256_setzero_pd();
+    double d2max = 0.0;
+    int k = lo;
+    for (; k + 3 < hi; k += 4) {
+        uint32_t bl;
+        std::memcpy(&bl, &blocked_[k], 4);
+        if (bl != 0) {
+            for (int l = 0; l < 4; ++l)
+                d2max = std::max(d2max, integrate_one(k + l, dts, deltas, dyn_.gravity_x, -dyn_.gravity, dg, have_ref));
+            continue;
+        }
+        double* bp = &body_[k].x;
+        __m256d x, y, vx, vy, w, r, o0, o1;
+        transpose4(_mm256_load_pd(bp), _mm256_load_pd(bp + 8), _mm256_load_pd(bp + 16), _mm256_load_pd(bp + 24), x, y, vx, vy);
+        transpose4(_mm256_load_pd(bp + 4), _mm256_load_pd(bp + 12), _mm256_load_pd(bp + 20), _mm256_load_pd(bp + 28), w, r, o0, o1);
+        const double* Lp = &load_[k].fx;  // a Load is 3 doubles: fx fy t
+        const __m256d fx = _mm256_setr_pd(Lp[0], Lp[3], Lp[6], Lp[9]);
+        const __m256d fy = _mm256_setr_pd(Lp[1], Lp[4], Lp[7], Lp[10]);
+        const __m256d tz = _mm256_setr_pd(Lp[2], Lp[5], Lp[8], Lp[11]);
+        const __m256d m = _mm256_loadu_pd(&m_[k]), I = _mm256_loadu_pd(&inertia_[k]);
+        vx = velocity4(vx, fx, m, gx, dt, half_dt, delta, dg);
+        vy = velocity4(vy, fy, m, g, dt, half_dt, delta, dg);
+        w = _mm256_add_pd(w, _mm256_mul_pd(dt, damped4(_mm256_div_pd(tz, I), w, half_dt, delta)));
+        x = _mm256_add_pd(x, _mm256_mul_pd(vx, dt));
+        y = _mm256_add_pd(y, _mm256_mul_pd(vy, dt));
+        o0 = _mm256_add_pd(o0, _mm256_mul_pd(w, dt));
+        __m256d a0, a1, a2, a3;
+        transpose4(x, y, vx, vy, a0, a1, a2, a3);
+        _mm256_store_pd(bp, a0); _mm256_store_pd(bp + 8, a1); _mm256_store_pd(bp + 16, a2); _mm256_store_pd(bp + 24, a3);
+        transpose4(w, r, o0, o1, a0, a1, a2, a3);
+        _mm256_store_pd(bp + 4, a0); _mm256_store_pd(bp + 12, a1); _mm256_store_pd(bp + 20, a2); _mm256_store_pd(bp + 28, a3);
+        if (have_ref) {
+            const __m256d dx = _mm256_sub_pd(x, _mm256_loadu_pd(&xref_[k])), dy = _mm256_sub_pd(y, _mm256_loadu_pd(&yref_[k]));
+            d2max4 = _mm256_max_pd(d2max4, _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)));
+        }
+    }
+    for (; k < hi; ++k) d2max = std::max(d2max, integrate_one(k, dts, deltas, dyn_.gravity_x, -dyn_.gravity, dg, have_ref));
+    // the largest of a set is the same in any order
+    alignas(32) double m4[4];
+    _mm256_store_pd(m4, d2max4);
+    for (double v : m4) d2max = std::max(d2max, v);
+    return d2max;
+}
+#endif
 
 inline double Engine::integrate_one(int k, double dt, double delta, double gx, double g, bool dg, bool have_ref) {
     Body& b = body_[k];
@@ -603,6 +889,7 @@ void Engine::step(bool record) {
         std::fill(load_.begin(), load_.end(), Load{});
         for (Wall& W : walls_) W.fx = W.fy = W.t = 0.0;
         if (record) pairs<true, false>(0, np);
+        else if (vector_pass()) pairs_avx2<false>(0, np);
         else pairs<false, false>(0, np);
         d2max = std::max(d2max, integrate(0, n));
     } else {
@@ -618,6 +905,7 @@ void Engine::step(bool record) {
 #endif
             std::fill(load_.begin() + lo_[t], load_.begin() + lo_[t + 1], Load{});
             if (record) pairs<true, true>(seg_[t], seg_[t + 1]);
+            else if (vector_pass()) pairs_avx2<true>(seg_[t], seg_[t + 1]);
             else pairs<false, true>(seg_[t], seg_[t + 1]);
 #pragma omp barrier
             gather(gdisk_[t], gdisk_[t + 1]);

@@ -16,6 +16,14 @@
 // Memory layout: the pass reads, for every candidate, an 8-byte key and a flag byte; the
 // 80-byte contact state only for pairs that touch; and the two 64-byte bodies.
 //
+// Where the CPU has AVX2 (chosen at run time, so the build needs no -march), angle rotation's
+// steps that keep no geometry visit four consecutive candidates at a time in the four lanes of
+// 256-bit registers, and integrate four disks at a time (pairs_avx2, integrate_avx2). Each lane
+// does the scalar code's operations in its order, without multiply-adds, and the forces are
+// summed lane by lane in ascending pair index, so the result is the scalar pass's to the bit
+// (tests/test_native_simd.py); the rare pairs and disks that are not the common case (a contact
+// forming or ending, a wall, a blocked disk) take the scalar code in their turn.
+//
 // Bodies: disks have ids 0..n_disks-1 (added once), walls follow in the order they are added.
 // Units: SI. Angles of disks are held as unit quaternions (w, z) about the z axis.
 #pragma once
@@ -25,6 +33,12 @@
 #include <vector>
 
 #include "kernels.hpp"
+
+#if defined(__x86_64__) || defined(__i386__)
+#define ROLLPACK_X86 1
+#else
+#define ROLLPACK_X86 0
+#endif
 
 namespace rollpack {
 
@@ -167,6 +181,12 @@ public:
     //! true if the wall had a servo; its velocity is left as the servo last set it
     bool stop_servo(int wall_id);
     void set_threads(int n);
+    //! the pair pass four pairs at a time (AVX2, angle rotation): the same bits as the scalar
+    //! pass, so this only chooses the speed. On by default where the CPU has AVX2; switching it
+    //! on where it has not throws.
+    void set_simd(bool on);
+    bool simd() const { return simd_; }
+    static bool cpu_has_avx2();
 
     // running
     void run(int64_t steps);
@@ -221,6 +241,16 @@ private:
     // record: keep each pair's force and geometry for snapshots; run() asks it of its last step only
     void step(bool record);
     template <bool Record, bool Routed> void pairs(std::size_t p0, std::size_t p1);
+#if ROLLPACK_X86
+    template <bool Routed> void pairs_avx2(std::size_t p0, std::size_t p1);
+    double integrate_avx2(int lo, int hi);
+    bool vector_pass() const { return simd_ && rotation_ == Rotation::Angle; }
+#else
+    template <bool Routed> void pairs_avx2(std::size_t, std::size_t) {}
+    bool vector_pass() const { return false; }
+#endif
+    template <bool Record, bool Routed>
+    inline void one_pair(std::size_t p, ContactForce& f_scratch, ContactGeometry& g_scratch);
     void gather(int g0, int g1);
     void rebuild();
     void route();
@@ -236,6 +266,7 @@ private:
     Rotation rotation_;
     double tan_phi_;  //!< tan(atan(mu)), as YADE forms it from the friction angle
     int threads_ = 1;
+    bool simd_ = false;  //!< the AVX2 pair pass (vector_pass()); on by default where the CPU has AVX2
     bool need_rebuild_ = true;
     int64_t rebuilds_ = 0;
     std::vector<double> xref_, yref_, wref_;
