@@ -34,6 +34,7 @@ bool Engine::cpu_has_avx2() {
 void Engine::set_simd(bool on) {
     if (on && !cpu_has_avx2()) throw std::invalid_argument("this CPU has no AVX2: the vector pair pass cannot run");
     simd_ = on;
+    routed_for_ = 0;  // the thread ranges are cut by the pass's costs (route())
 }
 
 void Engine::add_disks(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& r,
@@ -274,17 +275,20 @@ void Engine::route() {
     // index. The sums are therefore the ones a single thread makes, whatever the count.
     const int T = threads_, n = n_disks(), nw = n_walls();
     const std::size_t np = key_.size();
-    // cut where the work is halved (thirded, ...): a real contact costs about five times a
-    // candidate that does not touch (bench/BUILDS.md), so each candidate weighs 1 + 4 * real
+    // cut where the work is halved (thirded, ...): in the scalar pass a real contact costs
+    // about five times a candidate that does not touch (bench/BUILDS.md), so each candidate
+    // weighs 1 + 4 * real; the vector pass computes every lane of a group of four, so there a
+    // candidate weighs 1 + real (the real lane's sums)
+    const double w_real = vector_pass() ? 1.0 : 4.0;
     lo_.assign(T + 1, n);
     lo_[0] = 0;
     double total = 0.0;
-    for (std::size_t p = 0; p < np; ++p) total += 1.0 + 4.0 * double(flag_[p] & kReal);
+    for (std::size_t p = 0; p < np; ++p) total += 1.0 + w_real * double(flag_[p] & kReal);
     {
         double acc = 0.0;
         int t = 1;
         for (std::size_t p = 0; p < np && t < T; ++p) {
-            acc += 1.0 + 4.0 * double(flag_[p] & kReal);
+            acc += 1.0 + w_real * double(flag_[p] & kReal);
             while (t < T && acc >= total * double(t) / double(T)) {
                 lo_[t] = std::max(lo_[t - 1], p + 1 < np ? int(key_[p + 1].i) : n);
                 ++t;
