@@ -13,7 +13,9 @@ Definitions (they make the numbers in ``analysis.json``; SI units, angles in deg
   points are tops of disks: a line through them is parallel to the surface whatever the disks' sizes.
 * **Crest and toe excluded**: the crest is the highest surface point; the fit uses the points to
   its right (towards the toe) whose height lies between FIT_LOW and FIT_HIGH (15 % and 85 %) of the
-  crest's. Near the crest the surface is rounded, or flat where the top of the column survived the
+  crest's, up to where the slope ends: the first point below FIT_LOW, or the first empty column.
+  Beyond it lie only the tail and disks that rolled out alone; one of those stacked on another far
+  out on the base would otherwise be a point of the fit, and pull the line flat. Near the crest the surface is rounded, or flat where the top of the column survived the
   collapse (a truncated heap); near the toe it thins out to a tail of disks one or two diameters
   high rolled out on the base. Neither is the slope at repose, and both would flatten the fit.
   Cutting by height rather than by a fixed distance holds for heaps of any size and for both
@@ -57,11 +59,12 @@ def free_surface(x, y, r, bin_width: float, x0: float | None = None) -> tuple[np
     return x[first], top[first]
 
 
-def fit_slope(xs, hs, low: float = FIT_LOW, high: float = FIT_HIGH) -> dict:
+def fit_slope(xs, hs, low: float = FIT_LOW, high: float = FIT_HIGH, bin_width: float | None = None) -> dict:
     """The line through the surface points (xs, hs) [m], hs heights above the base, between crest and
-    toe: the points right of the crest (the highest) with low*h_crest <= h <= high*h_crest. Returns the
-    angle and its standard error [deg], the slope, its standard error, r^2, the points used (mask) and
-    the crest."""
+    toe: the points right of the crest (the highest) with low*h_crest <= h <= high*h_crest, up to the
+    first point right of the crest below low*h_crest or, given the columns' `bin_width` [m], the first
+    gap of an empty column (xs spaced more than 2 bin widths). Returns the angle and its standard
+    error [deg], the slope, its standard error, r^2, the points used (mask) and the crest."""
     xs, hs = np.asarray(xs, dtype=float), np.asarray(hs, dtype=float)
     nan = dict(angle_deg=math.nan, angle_stderr_deg=math.nan, slope=math.nan, slope_stderr=math.nan,
                intercept=math.nan, r2=math.nan, used=np.zeros(len(xs), dtype=bool), crest_x=math.nan,
@@ -70,7 +73,15 @@ def fit_slope(xs, hs, low: float = FIT_LOW, high: float = FIT_HIGH) -> dict:
         return nan
     k = int(np.argmax(hs))
     crest_x, crest_h = float(xs[k]), float(hs[k])
-    used = (xs > crest_x) & (hs >= low * crest_h) & (hs <= high * crest_h)
+    # the slope ends at the first point after the crest below the window, or at an empty column
+    end = len(xs)
+    for j in range(k + 1, len(xs)):
+        if hs[j] < low * crest_h or (bin_width is not None and xs[j] - xs[j - 1] > 2.0 * bin_width):
+            end = j
+            break
+    right = np.zeros(len(xs), dtype=bool)
+    right[k + 1:end] = True
+    used = right & (hs >= low * crest_h) & (hs <= high * crest_h)
     out = dict(nan, used=used, crest_x=crest_x, crest_height=crest_h)
     if np.count_nonzero(used) < MIN_POINTS or np.ptp(xs[used]) == 0:
         return out
@@ -101,7 +112,7 @@ def compute(particles, summary: dict) -> dict:
         raise PostprocError(f"summary.json: key d_max must be a positive number (got {summary.get('d_max')!r})")
     base_top = float(np.mean(base["y"] + base["radius"]))
     xs, tops = free_surface(heap["x"], heap["y"], heap["radius"], d_max)
-    fit = fit_slope(xs, tops - base_top)
+    fit = fit_slope(xs, tops - base_top, bin_width=d_max)
     toe = float(np.max(heap["x"] + heap["radius"]))
     return {
         "scenario": "repose",

@@ -101,6 +101,28 @@ def test_the_crest_and_the_toe_are_left_out_of_the_fit():
     assert abs(everything["angle_deg"] - 30.0) > 3
 
 
+def test_disks_that_rolled_out_alone_far_past_the_toe_are_not_part_of_the_slope():
+    """A heap of 14 deg with a tail, and far out on the base, past an empty stretch, a stack of
+    disks that rolled out alone, as high as the lower part of the window: the fit ends where the
+    slope does (the first point below the window, or an empty column), so the stack is not a
+    point of it and the angle is the heap's. Without that end, the stack alone pulls the line
+    to a few degrees (a heap of docs/repose did just that, at 3.9 deg)."""
+    x, y, r, (x0, x1) = synthetic_heap(14.0, seed=4, height=0.02, tail=0.01)
+    h_stack = 0.25 * 0.02  # inside the window: 15-85 % of the crest's height
+    rs = 0.5 * D_MAX
+    far = x1 + 0.12
+    stack = [(far, rs + 2 * rs * k, rs) for k in range(int(h_stack / (2 * rs)) + 1)]
+    xa = np.r_[x, [s[0] for s in stack]]
+    ya = np.r_[y, [s[1] for s in stack]]
+    ra = np.r_[r, [s[2] for s in stack]]
+    xs, hs = pr.free_surface(xa, ya, ra, D_MAX)
+    assert np.any((xs > far - D_MAX) & (hs >= 0.15 * 0.02))  # the stack is a surface point in the window
+    for bin_width in (D_MAX, None):  # either end of the slope is enough
+        fit = pr.fit_slope(xs, hs, bin_width=bin_width)
+        assert fit["angle_deg"] == pytest.approx(14.0, abs=1e-9), bin_width
+        assert not np.any(fit["used"] & (xs > x1)), bin_width
+
+
 def test_analyze_measures_a_repose_folder_from_its_particles_and_summary(tmp_path):
     """postproc analyze on a folder that says scenario=repose: the heap's surface, not the
     packing's measures; the base and the caught disks are not the heap."""
