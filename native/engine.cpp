@@ -280,15 +280,16 @@ void Engine::route() {
     // weighs 1 + 4 * real; the vector pass computes every lane of a group of four, so there a
     // candidate weighs 1 + real (the real lane's sums)
     const double w_real = vector_pass() ? 1.0 : 4.0;
+    const auto weight = [&](std::size_t p) { return 1.0 + w_real * double(flag_[p] & kReal); };
     lo_.assign(T + 1, n);
     lo_[0] = 0;
     double total = 0.0;
-    for (std::size_t p = 0; p < np; ++p) total += 1.0 + w_real * double(flag_[p] & kReal);
+    for (std::size_t p = 0; p < np; ++p) total += weight(p);
     {
         double acc = 0.0;
         int t = 1;
         for (std::size_t p = 0; p < np && t < T; ++p) {
-            acc += 1.0 + w_real * double(flag_[p] & kReal);
+            acc += weight(p);
             while (t < T && acc >= total * double(t) / double(T)) {
                 lo_[t] = std::max(lo_[t - 1], p + 1 < np ? int(key_[p + 1].i) : n);
                 ++t;
@@ -512,14 +513,6 @@ void Engine::pairs(std::size_t p0, std::size_t p1) {
 }
 
 #if ROLLPACK_X86
-// The same pass, four consecutive candidates at a time in the four lanes of AVX2 registers, for
-// angle rotation and the steps that keep no geometry. Each lane evaluates the very expressions of
-// compute_disk_pair (the same operations in the same order, each correctly rounded as in scalar
-// code, and no multiply-add: the target enables AVX2 only, not FMA), and the forces are then
-// summed into the bodies lane by lane in ascending pair index. So every bit is the scalar pass's.
-// A pair that is not the common case takes the scalar path in its turn: a contact that forms or
-// ends in this step, a relative rotation that must be wrapped; a group of four with a wall pair
-// is all scalar.
 // rows (a0, a1, a2, a3) of four doubles each into columns: c_k = (a0[k], a1[k], a2[k], a3[k])
 __attribute__((target("avx2"), always_inline)) static inline void transpose4(__m256d a0, __m256d a1, __m256d a2, __m256d a3,
                                                                            __m256d& c0, __m256d& c1, __m256d& c2, __m256d& c3) {
@@ -546,6 +539,14 @@ __attribute__((target("avx2"), always_inline)) static inline Lanes4 load_bodies(
     return L;
 }
 
+// The same pass, four consecutive candidates at a time in the four lanes of AVX2 registers, for
+// angle rotation and the steps that keep no geometry. Each lane evaluates the very expressions of
+// compute_disk_pair (the same operations in the same order, each correctly rounded as in scalar
+// code, and no multiply-add: the target enables AVX2 only, not FMA), and the forces are then
+// summed into the bodies lane by lane in ascending pair index. So every bit is the scalar pass's.
+// A pair that is not the common case takes the scalar path in its turn: a contact that forms or
+// ends in this step, a relative rotation that must be wrapped; a group of four with a wall pair
+// is all scalar.
 template <bool Routed>
 __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::size_t p1) {
     const int n = n_disks();
@@ -596,8 +597,8 @@ __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::siz
                     if (flag_[p + l] & (kGatherI | kGatherJ)) force_[p + l].active = false;
             continue;
         }
-        const double* cs = &state_[p].fsx;  // ContactState is 10 doubles: fsx fsy nox noy q10w q10z q20w q20z kn ks
         // the four contact states (each 10 doubles: fsx fsy nox noy | q10w q10z q20w q20z | kn ks)
+        const double* cs = &state_[p].fsx;
         __m256d fsx0, fsy0, nox, noy, kn, ks, q10z, q20z;
         transpose4(_mm256_loadu_pd(cs), _mm256_loadu_pd(cs + 10), _mm256_loadu_pd(cs + 20), _mm256_loadu_pd(cs + 30),
                    fsx0, fsy0, nox, noy);

@@ -13,8 +13,9 @@
 // disks at once; the few disks that a candidate of another range touches (and the walls) are
 // summed after one barrier from the stored forces of their pairs, in the same order (route()).
 //
-// Memory layout: the pass reads, for every candidate, an 8-byte key and a flag byte; the
-// 80-byte contact state only for pairs that touch; and the two 64-byte bodies.
+// Memory layout: the scalar pass reads, for every candidate, an 8-byte key and a flag byte; the
+// 80-byte contact state only for pairs that touch; and the two 64-byte bodies. The vector pass
+// (below) reads the states of a group of four whenever one of them touches.
 //
 // Where the CPU has AVX2 (chosen at run time, so the build needs no -march), angle rotation's
 // steps that keep no geometry visit four consecutive candidates at a time in the four lanes of

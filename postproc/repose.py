@@ -15,8 +15,9 @@ Definitions (they make the numbers in ``analysis.json``; SI units, angles in deg
   its right (towards the toe) whose height lies between FIT_LOW and FIT_HIGH (15 % and 85 %) of the
   crest's, up to where the slope ends: the first point below FIT_LOW, or the first empty column.
   Beyond it lie only the tail and disks that rolled out alone; one of those stacked on another far
-  out on the base would otherwise be a point of the fit, and pull the line flat. Near the crest the surface is rounded, or flat where the top of the column survived the
-  collapse (a truncated heap); near the toe it thins out to a tail of disks one or two diameters
+  out on the base would otherwise be a point of the fit, and pull the line flat. Near the crest
+  the surface is rounded, or flat where the top of the column survived the collapse (a truncated
+  heap); near the toe it thins out to a tail of disks one or two diameters
   high rolled out on the base. Neither is the slope at repose, and both would flatten the fit.
   Cutting by height rather than by a fixed distance holds for heaps of any size and for both
   truncated and triangular heaps.
