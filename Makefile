@@ -7,7 +7,7 @@
 PY      := /usr/bin/python3
 DEBS    := python3-numpy python3-scipy python3-pandas python3-matplotlib g++ python3-dev pybind11-dev
 YADE_DEBS := yade python3-yade
-TEST_DEBS := python3-pytest python3-vtk9
+TEST_DEBS := python3-pytest python3-pytest-xdist python3-vtk9
 # the small default packing of `make run`
 B       ?= 0.05
 MU      ?= 0.36
@@ -19,6 +19,8 @@ ENGINE  ?= native
 TABLE   ?= params/smoke.table
 SWEEP   ?= runs/$(basename $(notdir $(TABLE)))
 JOBS    ?= $(shell nproc)
+# pytest-xdist workers of `make test` (tests/conftest.py keeps each test file on one worker)
+TEST_JOBS ?= 2
 
 .PHONY: setup setup-yade test run pack analyze sweep sweep-slurm paper seeds methods biaxial repose size plateau choices frictionless bench bench-quick clean help
 
@@ -71,7 +73,7 @@ $(NATIVE_SO): $(NATIVE_SRC) Makefile
 
 test: setup-yade
 	$(call apt_install,$(TEST_DEBS))
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup
 
 run: setup $(YADE_SETUP)
 	$(MAKE) --no-print-directory pack B=$(B) MU=$(MU) N=$(N) SEED=$(SEED) OUT=$(OUT) DT=$(DT) ENGINE=$(ENGINE)

@@ -52,3 +52,20 @@ def packed(tmp_path_factory):
 def packed_any(request, tmp_path_factory):
     """The same small runs on each engine in turn: the scenario tests hold for both."""
     return _packed(tmp_path_factory, request.param)
+
+
+# make test runs two pytest-xdist workers (--dist loadgroup): each file's tests go to one worker,
+# so a module's fixture runs once, and the two files that read the session's small runs share
+# theirs. Files are handed out in collection order, so the longest (the YADE and subprocess ones,
+# listed in SLOW) go first, and the two workers end close together.
+SHARED = {"test_scenario.py": "packed", "test_reliability.py": "packed"}
+SLOW = ("test_scenario.py", "test_reliability.py", "test_methods_engines.py", "test_avalanche.py", "test_sweep.py",
+        "test_repose.py", "test_postproc.py", "test_frictionless.py", "test_biaxial.py", "test_slurm.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        name = os.path.basename(str(item.fspath))
+        item.add_marker(pytest.mark.xdist_group(SHARED.get(name, name)))
+    rank = {name: k for k, name in enumerate(SLOW)}
+    items.sort(key=lambda item: rank.get(os.path.basename(str(item.fspath)), len(SLOW)))
