@@ -50,7 +50,7 @@ def summary(folder: str) -> dict:
 def standin_params(out, **kw) -> dict:
     """Validated parameters of a 30-disk stand-in run: the protocol in milliseconds."""
     from rollpack import params
-    return params.validate(dict(engine="standin", n=30, out=str(out), dt=1e-6, progress_interval=1e9, **kw))
+    return params.validate({**dict(engine="standin", n=30, out=str(out), dt=1e-6, progress_interval=1e9), **kw})
 
 
 def straight_run(out, **kw) -> dict:

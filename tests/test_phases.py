@@ -284,6 +284,27 @@ def test_the_declared_scenario_resumed_mid_phase_gives_the_straight_run(tmp_path
     assert a["press_samples"] == b["press_samples"]  # the control's count came through the checkpoint
 
 
+SETTLE_SHEAR = scenario.Scenario("settle_shear", build=scenario.box_of_disks, phases=lambda p: (
+    scenario.Phase("settle", on_entry=(scenario.DampGravity(True),)),
+    scenario.Phase("shear", until=(PhaseLasts(PRESS_TIME),), needs_steady=False),
+))
+
+
+def test_a_phase_that_need_not_be_steady_waits_only_for_its_own_end(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(scenario.SCENARIOS, SETTLE_SHEAR.name, SETTLE_SHEAR)
+    s = straight(tmp_path, scenario="settle_shear", progress_interval=1e-9)  # a line every sample
+    assert s["finished"] and s["phases"]["shear"]["time"] >= PRESS_TIME
+    lines = capsys.readouterr().out.splitlines()
+    settle = [ln for ln in lines if ln.startswith("rollpack: [settle]")]
+    shear = [ln for ln in lines if ln.startswith("rollpack: [shear]")]
+    assert settle and shear
+    # the settling phase starts with an empty window: its line says the steady test waits
+    assert "waiting for: a full window" in settle[0]
+    # the shear's lines name its own end condition and nothing of the steady test
+    assert all(ln.split("waiting for: ")[1].split("  (")[0] == PhaseLasts.off for ln in shear[:-1])
+    assert not any("full window" in ln or "dnu " in ln.split("waiting for")[-1] for ln in shear)
+
+
 def test_the_readme_shows_the_packing_declaration_as_it_is():
     import re
     with open(os.path.join(runs.ROOT, "README.md")) as f:

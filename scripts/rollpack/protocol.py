@@ -199,8 +199,9 @@ class Protocol:
             left = max(left, least(self) - t_phase)
         eta = left / self.p["dt"] / rate if rate > 0 else float("inf")
         # each piece of the steady test against its tolerance (KE as a multiple of the phase's bound
-        # per disk, Phase.steady_energy), then what the phase still waits for
-        waiting = self.steady.lacking() + list(off)
+        # per disk, Phase.steady_energy), then what the phase still waits for: the steady test's
+        # wants only where the phase needs it to end (a shear is never steady)
+        waiting = (self.steady.lacking() if self.current().needs_steady else []) + list(off)
         # a scenario with no wall to load (repose) has no sigma_v
         sigma = f"sigma_v={m['sigma_v']:.4g} N/m  " if "sigma_v" in m else ""
         log(f"[{self.state['phase']}] t={m['time']:.4f} s  {rate:,.0f} steps/s  nu={m['volume_fraction']:.4f}  "
