@@ -660,11 +660,11 @@ def section_faster(kr: dict | None, skins: dict | None, n: int) -> tuple:
     md = ["## 6. Faster, same physics: each choice against its alternatives", ""]
     rows = []
     if kr:
-        md.append(f"* **YADE's kr pass** (n={n}, {kr['contacts']} contacts): a list comprehension over "
-                  f"`O.interactions.all(True)` (the current pass) takes {kr['comprehension'] * 1e6:.0f} us against "
-                  f"{kr['loop'] * 1e6:.0f} us for the first version's for loop over `O.interactions`: "
-                  f"{kr['loop'] / kr['comprehension']:.2f}x faster (the same contacts found, so the same physics).")
-        rows.append(dict(section="faster", n=n, variant="kr_pass_loop/comprehension", value=kr["loop"] / kr["comprehension"]))
+        md.append(f"* **YADE's kr pass** (n={n}, {kr['contacts']} contacts): the current pass, a for loop over "
+                  f"`O.interactions`, takes {kr['loop'] * 1e6:.0f} us against {kr['comprehension'] * 1e6:.0f} us for "
+                  f"a list comprehension over `O.interactions.all(True)`: {kr['comprehension'] / kr['loop']:.2f}x "
+                  f"faster (the same contacts found, so the same physics).")
+        rows.append(dict(section="faster", n=n, variant="kr_pass_comprehension/loop", value=kr["comprehension"] / kr["loop"]))
     if skins:
         for eng, name, label in (("yade", "collider Verlet distance", "YADE"), ("native", "neighbour skin", "native")):
             med = {v: median_of(skins[f"{eng}_{-v:g}"], steps_per_s) for v in SKINS if skins.get(f"{eng}_{-v:g}")}

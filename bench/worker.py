@@ -25,8 +25,9 @@ CHUNK = {"yade": 100}
 
 
 def kr_pass(eng, reps: int) -> dict:
-    """YADE's kr pass: the first implementation (a for loop over O.interactions) against the
-    current one (rollpack_law.DiskLaw.assign_rolling_stiffness: a comprehension over all(True))."""
+    """YADE's kr pass: the current walk (rollpack_law.DiskLaw.assign_rolling_stiffness: a for
+    loop over O.interactions) against a list comprehension over O.interactions.all(True), which
+    the pass used for a while."""
     import statistics
     O = eng.O
     eng.run(10)

@@ -253,7 +253,7 @@ def run_bench(bench, tmp_path, monkeypatch, lammps=True):
     def measure(spec):
         if spec.get("what") == "kr_pass":
             calls.append(("kr_pass", spec["path"]["n"]))
-            return dict(loop=3e-4, comprehension=2e-4, contacts=100)
+            return dict(loop=2e-4, comprehension=3e-4, contacts=100)
         v, n, t = variant_of(spec), spec["path"]["n"], spec["options"].get("threads", 1)
         calls.append((v, n, t))
         return fake_result(v, n, spec["steps"], t, 1.5 if t == 2 else 1.0)  # two threads: 1.5x the steps/s

@@ -191,11 +191,14 @@ class DiskLaw:
         radius = self.radius
         kr_of = self.model.kr
         walls = self.wall_ids
-        # one comprehension over the real contacts is the cheapest full pass found
-        # (bench/); only the few new ones reach the body of the loop below
-        fresh = [i for i in self.O.interactions.all(True) if i.iterMadeReal > it_min]
+        # the pass visits every contact each step, and this lazy walk over O.interactions is
+        # its cheapest form measured (bench/RESULTS.md section 6: a list comprehension over
+        # O.interactions.all(True) took 1.4-1.9x as long); only the few contacts made real
+        # since the last pass reach the body
         n = 0
-        for i in fresh:
+        for i in self.O.interactions:
+            if i.iterMadeReal <= it_min:
+                continue
             id1, id2 = i.id1, i.id2
             if id1 in walls or id2 in walls:
                 continue
