@@ -230,7 +230,7 @@ def markdown(order, runs, g, found, fits, diffs, rates=None) -> str:
                   "| rate | runs | ν | Z | K | A |", "|---|---|---|---|---|---|"]
         for _, r in rates.iterrows():
             rate = "∞ (deposition)" if not np.isfinite(r["pluviation_rate"]) else f"{r['pluviation_rate']:g}"
-            lines.append(f"| {rate} | {r['n_runs']} | " + " | ".join(
+            lines.append(f"| {rate} | {int(r['n_runs'])} | " + " | ".join(
                 f"{r[f'{c}_mean']:.4f} ± {_f(r[f'{c}_std'])}" for c, _ in MEASURES) + " |")
         every = rates.attrs["runs"]
         finite = sorted(x for x in every["rate"].unique() if np.isfinite(x))
