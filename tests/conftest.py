@@ -8,14 +8,6 @@ import sys
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-# The one place the tests set sys.path (pytest puts tests/ there itself): bench/, for the bench
-# scripts some tests load; scripts/, the package and the entry scripts tests import (sweep); the
-# root, for postproc, when pytest is not started from there.
-for sub in ("bench", "scripts", ""):
-    path = os.path.join(ROOT, sub)
-    if path not in sys.path:
-        sys.path.insert(0, path)
-
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # YADE in-process: one thread (see rollpack.engines)
 
