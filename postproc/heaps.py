@@ -39,9 +39,12 @@ def heap_runs(runs: pd.DataFrame, analyses: dict) -> pd.DataFrame:
         a = analyses.get(r["run"], {})
         rows.append({"run": r["run"], "b": r["b"], "mu": r["mu"], "seed": r["seed"], "n": r["n"],
                      # the local damping the heap came to rest under (a run parameter; the study's 0.2 if unrecorded)
-                     "damping": r.get("damping", DAMPING_UNRECORDED), **{k: a.get(k) for k in KEYS}})
+                     "damping": r.get("damping", DAMPING_UNRECORDED), **{k: a.get(k) for k in KEYS},
+                     # where the base ends [m] (summary.json): a heap not held either reached it or only
+                     # lost a few disks that rolled off it
+                     "base_end_x": r.get("base_end_x")})
     t = pd.DataFrame(rows)
-    for k in KEYS[:-1] + ("damping",):
+    for k in KEYS[:-1] + ("damping", "base_end_x"):
         t[k] = pd.to_numeric(t[k], errors="coerce")
     t["damping"] = t["damping"].fillna(DAMPING_UNRECORDED)
     return t
@@ -116,9 +119,18 @@ def markdown(t: pd.DataFrame, g: pd.DataFrame) -> str:
         lines.append(f"* μ = {mu:g}, b = {b:g} (rigid disks, no rolling resistance): about {deg:g}° for a heap "
                      f"(Deboeuf et al., Powders & Grains 2005); ours {ours}.")
     held = t["heap_held"].astype(str).str.lower().isin(("true", "1"))
-    if not held.all():
-        lines += ["", f"{int((~held).sum())} heaps were not held by their base (toe at its end or disks lost over it): "
-                  "their angles are lower bounds."]
+    # a heap that stands short of the base's end is measured whole even if a few disks rolled off
+    # (they are caught and left out of the fit); one whose toe reached the end could have spread further
+    reached = ~held & ~(t["toe_x"] < t["base_end_x"])
+    runaway = ~held & ~reached
+    if reached.any():
+        lines += ["", f"{int(reached.sum())} heaps reached the base's end: their angles are lower bounds."]
+    if runaway.any():
+        lost = t.loc[runaway, "n_caught"].astype(int)
+        span = f"{lost.min()}" if lost.min() == lost.max() else f"{lost.min()}–{lost.max()}"
+        lines += ["", f"{int(runaway.sum())} heaps stood short of the base's end but lost "
+                  f"{span} disks that rolled off it (caught, and not part of the "
+                  "heap or its fit): their angles are those of the heap that stands."]
     return "\n".join(lines) + "\n"
 
 

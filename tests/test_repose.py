@@ -444,3 +444,19 @@ def test_a_sweep_of_heaps_at_several_dampings_is_grouped_by_it_and_extrapolated_
     assert postproc_main(["aggregate", str(one), "--no-run-figures"]) == 0
     assert "local damping 0.02" in (one / "comparison.md").read_text()
     assert (one / "figures" / "repose_vs_b.png").exists()
+
+
+def test_comparison_tells_heaps_that_reached_the_base_end_from_runaway_disks():
+    """A heap whose toe reached the base's end is a lower bound; one that stands short of it and
+    only lost a rolled-off disk or two is measured whole: comparison.md counts the two apart."""
+    from postproc import heaps
+    cases = {  # run: (toe_x, n_caught, heap_held), the base ending at 0.4 m
+        "held": (0.30, 0, True), "runaway": (0.31, 2, False), "reached": (0.40, 5, False)}
+    runs = pd.DataFrame([{"run": k, "b": 0.0, "mu": 0.5, "seed": i, "n": 1000, "error": "", "damping": 0.02,
+                          "base_end_x": 0.4} for i, k in enumerate(cases)])
+    analyses = {k: {"repose_angle_deg": 18.0 + i, "repose_angle_stderr_deg": 0.3, "toe_x": toe, "n_caught": c,
+                    "heap_held": held} for i, (k, (toe, c, held)) in enumerate(cases.items())}
+    t = heaps.heap_runs(runs, analyses)
+    md = heaps.markdown(t, heaps.grouped(t))
+    assert "1 heaps reached the base's end: their angles are lower bounds." in md
+    assert "1 heaps stood short of the base's end but lost 2 disks that rolled off it" in md
