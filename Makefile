@@ -137,7 +137,8 @@ methods: setup $(YADE_SETUP)
 # 0.15} and (0.5, 0), 3 seeds, 2,000 disks; about 3 min a row on one core): the strength against b for each mu,
 # and Jaky's 1 - sin(phi) beside docs/seeds/' K of the same samples, in docs/biaxial/
 biaxial: setup $(YADE_SETUP)
-	$(call study,params/biaxial.table,biaxial,$(if $(wildcard docs/seeds/summary.csv),--reference docs/seeds))
+	$(call study,params/biaxial.table,biaxial,$(if $(wildcard docs/seeds/summary.csv),--reference docs/seeds) \
+	  $(if $(wildcard docs/paper/summary.csv),--full-size docs/paper))
 
 # the angle of repose (params/repose.table: the same 16 points as biaxial, 3 seeds, 1,000 disks, damping 0.02), in
 # docs/repose/, and how it depends on the damping (params/repose-damping.table), in docs/repose-damping/

@@ -99,6 +99,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="another sweep (runs or published, e.g. docs/seeds): its seed "
                              "scatter per (μ, b) drawn behind the ν, Z, K, A figures and "
                              "compared point by point in comparison.md")
+        sp.add_argument("--full-size", metavar="DIR",
+                        help="a biaxial sweep only: a full-size packing sweep (e.g. docs/paper) whose K is "
+                             "set beside Jaky's K0 = 1 - sin(phi) too (jaky_full_size.csv)")
     c = sub.add_parser("compare-engines", help="compare two engines over seeds",
                        description="Group the runs below DIR by (b, mu) and engine and compare the "
                                    "engines' means over seeds (markdown table).")
@@ -158,7 +161,8 @@ def main(argv=None) -> int:
             from .publish import publish
 
             res = publish(args.sweep_dir, args.docs_dir, fabric_pairs=_pairs(args.fabric_pairs),
-                          mu_ref=args.mu_ref, reference=args.reference)
+                          mu_ref=args.mu_ref, reference=args.reference,
+                          full_size=args.full_size)
             print(f"{args.docs_dir}: {len(res['published'])} run(s) published from "
                   f"{args.sweep_dir}, {res['n_runs']} aggregated")
             return 0
@@ -185,7 +189,7 @@ def main(argv=None) -> int:
             res = aggregate(args.sweep_dir, force=args.force,
                             run_figures=not args.no_run_figures, strict=args.strict,
                             fabric_pairs=_pairs(args.fabric_pairs), mu_ref=args.mu_ref,
-                            reference=args.reference)
+                            reference=args.reference, full_size=args.full_size)
             print(f"{args.sweep_dir}: {res['n_runs']} run(s) aggregated"
                   + (f", {res['n_skipped']} skipped" if res["n_skipped"] else ""))
     except PostprocError as exc:

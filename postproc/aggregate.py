@@ -742,20 +742,24 @@ def reference_groups(reference_dir):
 
 def aggregate(sweep_dir, force=False, run_figures=True, strict=False,
               formats=FORMATS, fabric_pairs=DEFAULT_FABRIC_PAIRS,
-              mu_ref=REFERENCE_MU, reference=None) -> dict:
+              mu_ref=REFERENCE_MU, reference=None, full_size=None) -> dict:
     """Analyse all runs below ``sweep_dir`` and write the sweep outputs.
 
     ``reference``: another sweep folder (runs or published); its per-(μ, b) seed scatter is
     drawn behind the ν, Z, K and A figures and compared point by point in comparison.md. A sweep of
     biaxial tests only (scenario=biaxial) gets postproc.strength's tables instead, with Jaky's rule
-    against the reference's K.
+    against the reference's K, and against ``full_size``'s K (a full-size packing sweep) when given.
     """
     sweep = Path(sweep_dir)
     runs, analyses = collect(sweep, force=force, run_figures=run_figures, strict=strict)
     kinds = set(runs.loc[runs["error"] == "", "scenario"].dropna())
     if kinds == {"biaxial"}:  # a sweep of strength tests: its own tables, and Jaky's rule against the reference
         from .strength import aggregate_strength
-        return aggregate_strength(sweep, runs, analyses, reference=reference, formats=formats)
+        return aggregate_strength(sweep, runs, analyses, reference=reference, full_size=full_size,
+                                  formats=formats)
+    if full_size:
+        raise PostprocError(f"{sweep}: --full-size sets a full-size K beside Jaky's rule, for a sweep of "
+                            f"biaxial tests only (this one holds {', '.join(sorted(map(str, kinds))) or 'no run'})")
     if kinds == {"repose"}:  # a sweep of heaps: the angle of repose
         from .heaps import aggregate_heaps
         return aggregate_heaps(sweep, runs, analyses, formats=formats)

@@ -518,8 +518,9 @@ def strength_vs_b(groups: pd.DataFrame, stem, formats=("png",)):
     return save(fig, stem, formats)
 
 
-def jaky(table: pd.DataFrame, stem, formats=("png",)):
-    """The packing study's K against Jaky's 1 − sin φ (peak and critical state), coloured by μ."""
+def jaky(table: pd.DataFrame, stem, formats=("png",), full: pd.DataFrame | None = None):
+    """The packing study's K against Jaky's 1 − sin φ (peak and critical state), coloured by μ; with
+    ``full``, the full-size packings' K against the critical-state 1 − sin φ as well (squares)."""
     fig, ax = plt.subplots(figsize=(5, 4.5))
     mus = sorted(table["mu"].unique())
     colour = _colours(mus, "plasma")
@@ -529,8 +530,14 @@ def jaky(table: pd.DataFrame, stem, formats=("png",)):
                     label=f"μ = {mu:g}, peak φ")
         ax.errorbar(g["K0_cs"], g["K"], yerr=g["K_std"].fillna(0.0), fmt="o", ms=5, mfc="none", color=colour[mu],
                     label=f"μ = {mu:g}, critical-state φ")
-    lo = float(np.nanmin([table["K0_peak"].min(), table["K0_cs"].min(), table["K"].min()])) - 0.05
-    hi = float(np.nanmax([table["K0_peak"].max(), table["K0_cs"].max(), table["K"].max()])) + 0.05
+        if full is not None and len(full):
+            f = full[np.isclose(full["mu"], mu)]
+            if len(f):
+                ax.plot(f["K0_cs"], f["K"], "s", ms=4, color=colour[mu], alpha=0.7,
+                        label=f"μ = {mu:g}, critical-state φ, K at full size")
+    ks = [table["K0_peak"], table["K0_cs"], table["K"]] + ([full["K"]] if full is not None and len(full) else [])
+    lo = float(np.nanmin([k.min() for k in ks])) - 0.05
+    hi = float(np.nanmax([k.max() for k in ks])) + 0.05
     ax.plot([lo, hi], [lo, hi], "k--", lw=1, label="K = 1 − sin φ (Jaky)")
     ax.set_xlabel("1 − sin φ [–]")
     ax.set_ylabel("K = σ_h/σ_v of the packing study [–]")

@@ -9,7 +9,9 @@ writes, from each run's analysis.json (postproc.biaxial's keys) alone:
 * ``comparison.md``: the strength table, whether sin φ grows with b at each μ (the slope test of
   aggregate's trends), and, given a reference sweep of the packing study (``--reference``, e.g.
   docs/seeds), Jaky's K₀ = 1 − sin φ beside the K that sweep measures at the same (μ, b), for the
-  peak and for the critical-state φ, with the difference in units of its standard error;
+  peak and for the critical-state φ, with the difference in units of its standard error; and given
+  a full-size packing sweep too (``--full-size``, e.g. docs/paper: one seed a point), its K beside
+  the same K₀ (``jaky_full_size.csv``);
 * ``figures/sin_phi_vs_b.png`` and ``figures/jaky.png``.
 """
 from __future__ import annotations
@@ -76,7 +78,25 @@ def _cell(mean, sd, digits=3):
     return f"{mean:.{digits}f}" + (f" ± {sd:.{digits}f}" if np.isfinite(sd) else "")
 
 
-def markdown(t: pd.DataFrame, g: pd.DataFrame, j: pd.DataFrame | None, ref_label: str | None) -> str:
+def _jaky_markdown(j: pd.DataFrame, heading: str, note: str) -> list:
+    lines = ["", heading, "", note, "",
+             "| μ | b | K | 1 − sin φ peak | K − K₀ (z) | 1 − sin φ cs | K − K₀ (z) |", "|---|---|---|---|---|---|---|"]
+    for _, r in j.sort_values(["mu", "b"]).iterrows():
+        z = {w: (f"{r[f'z_{w}']:+.1f}" if np.isfinite(r[f"z_{w}"]) else "–") for w in ("peak", "cs")}
+        lines.append(f"| {r['mu']:g} | {r['b']:g} | {_cell(r['K'], r['K_std'])} | {r['K0_peak']:.3f} | "
+                     f"{r['K_minus_K0_peak']:+.3f} ({z['peak']}) | {r['K0_cs']:.3f} | "
+                     f"{r['K_minus_K0_cs']:+.3f} ({z['cs']}) |")
+    for which, label in (("peak", "peak"), ("cs", "critical-state")):
+        d, zs = j[f"K_minus_K0_{which}"], j[f"z_{which}"]
+        n_z = int(np.isfinite(zs).sum())
+        lines += ["", f"With the {label} φ: K − K₀ from {d.min():+.3f} to {d.max():+.3f}, mean {d.mean():+.3f}"
+                  + (f"; {int((zs.abs() <= 2).sum())} of {n_z} points with two seeds on both sides within 2 se."
+                     if n_z else ".")]
+    return lines
+
+
+def markdown(t: pd.DataFrame, g: pd.DataFrame, j: pd.DataFrame | None, ref_label: str | None,
+             j_full: pd.DataFrame | None = None, full_label: str | None = None) -> str:
     n = t["n"].dropna().unique()
     lines = ["# Biaxial tests: the strength against rolling resistance", "",
              f"{len(t)} runs" + (f" of {int(n[0]):,} disks" if len(n) == 1 else "") + "; mean ± sample std over seeds "
@@ -100,46 +120,50 @@ def markdown(t: pd.DataFrame, g: pd.DataFrame, j: pd.DataFrame | None, ref_label
         verdict, detail = _trend(trend_groups, col, +1)
         lines.append(f"| {label} grows with b | {verdict} | {detail} |")
     if j is not None and len(j):
-        lines += ["", f"## K against Jaky's K₀ = 1 − sin φ ({ref_label})", "",
-                  "K is the packing study's K = σ_h/σ_v at the same (μ, b); K₀ from the biaxial φ of the same "
-                  "deposited samples. z: the difference over its standard error from both sweeps' seed scatter.", "",
-                  "| μ | b | K | 1 − sin φ peak | K − K₀ (z) | 1 − sin φ cs | K − K₀ (z) |", "|---|---|---|---|---|---|---|"]
-        for _, r in j.sort_values(["mu", "b"]).iterrows():
-            z = {w: (f"{r[f'z_{w}']:+.1f}" if np.isfinite(r[f"z_{w}"]) else "–") for w in ("peak", "cs")}
-            lines.append(f"| {r['mu']:g} | {r['b']:g} | {_cell(r['K'], r['K_std'])} | {r['K0_peak']:.3f} | "
-                         f"{r['K_minus_K0_peak']:+.3f} ({z['peak']}) | {r['K0_cs']:.3f} | "
-                         f"{r['K_minus_K0_cs']:+.3f} ({z['cs']}) |")
-        for which, label in (("peak", "peak"), ("cs", "critical-state")):
-            d = j[f"K_minus_K0_{which}"]
-            lines.append("")
-            lines.append(f"With the {label} φ: K − K₀ from {d.min():+.3f} to {d.max():+.3f}, mean {d.mean():+.3f}; "
-                         f"{int((j[f'z_{which}'].abs() <= 2).sum())} of {int(np.isfinite(j[f'z_{which}']).sum())} points "
-                         f"with two seeds on both sides within 2 se.")
+        lines += _jaky_markdown(j, f"## K against Jaky's K₀ = 1 − sin φ ({ref_label})",
+                                "K is the packing study's K = σ_h/σ_v at the same (μ, b); K₀ from the biaxial φ of "
+                                "the same deposited samples. z: the difference over its standard error from both "
+                                "sweeps' seed scatter.")
+    if j_full is not None and len(j_full):
+        lines += _jaky_markdown(j_full, f"## K at full size against Jaky's K₀ ({full_label})",
+                                "K of the full-size packings at the same (μ, b) (one seed a point, so no z); K₀ from "
+                                "the biaxial φ above. How far K − K₀ moves from the table above is what the box "
+                                "size does to K.")
     return "\n".join(lines) + "\n"
 
 
-def aggregate_strength(sweep: Path, runs: pd.DataFrame, analyses: dict, reference=None, formats=("png",)) -> dict:
+def _packing_k(t: pd.DataFrame, g: pd.DataFrame, reference) -> pd.DataFrame:
+    """Jaky's table of the packings below ``reference``: those of the samples' own method when the
+    biaxial runs share one."""
+    ref_runs = collect_good([reference])
+    ref_runs = ref_runs[ref_runs["scenario"] == "packing"]
+    methods = t["method"].dropna().unique()
+    if len(methods) == 1:  # the samples' own method: K of the same preparation
+        ref_runs = ref_runs[ref_runs["method"] == methods[0]]
+    return jaky(g, group_means(ref_runs))
+
+
+def aggregate_strength(sweep: Path, runs: pd.DataFrame, analyses: dict, reference=None, full_size=None,
+                       formats=("png",)) -> dict:
+    """The strength tables and figures; ``reference`` (and ``full_size``, a full-size packing sweep)
+    give the K set beside Jaky's K₀."""
     t = strength_runs(runs, analyses)
     if t.empty:
         raise PostprocError(f"{sweep}: no biaxial run could be analysed")
     g = grouped(t)
-    j, label = None, None
-    if reference:
-        ref_runs = collect_good([reference])
-        ref_runs = ref_runs[ref_runs["scenario"] == "packing"]
-        methods = t["method"].dropna().unique()
-        if len(methods) == 1:  # the samples' own method: K of the same preparation
-            ref_runs = ref_runs[ref_runs["method"] == methods[0]]
-        j = jaky(g, group_means(ref_runs))
-        label = Path(reference).name
+    j = _packing_k(t, g, reference) if reference else None
+    j_full = _packing_k(t, g, full_size) if full_size else None
     io.write_csv(sweep / SUMMARY_CSV, t)
     io.write_csv(sweep / GROUPED_CSV, g)
     if j is not None:
         io.write_csv(sweep / "jaky.csv", j)
-    io.write_text(sweep / COMPARISON_MD, markdown(t, g, j, label))
+    if j_full is not None:
+        io.write_csv(sweep / "jaky_full_size.csv", j_full)
+    io.write_text(sweep / COMPARISON_MD, markdown(t, g, j, reference and Path(reference).name, j_full,
+                                                  full_size and Path(full_size).name))
     from . import figures
     figs = figures.strength_vs_b(g, sweep / "figures" / "sin_phi_vs_b", formats)
     if j is not None and len(j):
-        figs += figures.jaky(j, sweep / "figures" / "jaky", formats)
+        figs += figures.jaky(j, sweep / "figures" / "jaky", formats, full=j_full)
     return {"runs": t, "groups": g, "jaky": j, "figures": figs, "n_runs": len(t),
             "n_skipped": int((runs["error"] != "").sum())}

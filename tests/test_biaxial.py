@@ -233,3 +233,24 @@ def test_a_biaxial_sweep_reports_strength_against_b_and_jaky_against_the_packing
     md = (sweep / "comparison.md").read_text()
     assert "| sin φ at critical state grows with b | yes |" in md and "Jaky" in md
     assert (sweep / "figures" / "jaky.png").stat().st_size > 0
+
+
+def test_jaky_takes_the_full_size_k_too_and_only_for_biaxial_sweeps(tmp_path):
+    """--full-size: a packing sweep of one seed a point, its K beside the same K0 (no z without a
+    scatter); a packing sweep refuses the option, naming it."""
+    from postproc.__main__ import main as postproc_main
+    sweep, ref, full = tmp_path / "biaxial", tmp_path / "packing", tmp_path / "paper"
+    for b in (0.0, 0.05):
+        for seed in (1, 2):
+            biaxial_run(sweep / f"b={b}_s={seed}", b, 0.36, seed, sin_cs=0.30 + b)
+            synthetic.write_run(ref / f"b={b}_s={seed}", b=b, mu=0.36, seed=seed, nx=10, ny=10, K=0.75 - b)
+        synthetic.write_run(full / f"b={b}", b=b, mu=0.36, seed=1, nx=10, ny=10, K=0.72 - b)
+    assert postproc_main(["aggregate", str(sweep), "--no-run-figures", "--reference", str(ref),
+                          "--full-size", str(full)]) == 0
+    j = pd.read_csv(sweep / "jaky_full_size.csv").sort_values("b")
+    # (0.72 - b) - (1 - (0.30 + b)) = 0.02 at every b, and no standard error from one seed
+    np.testing.assert_allclose(j["K_minus_K0_cs"], 0.02, atol=2e-4)
+    assert j["z_cs"].isna().all() and (j["K_runs"] == 1).all()
+    md = (sweep / "comparison.md").read_text()
+    assert "## K at full size against Jaky's K₀ (paper)" in md
+    assert postproc_main(["aggregate", str(ref), "--no-run-figures", "--full-size", str(full)]) == 2
