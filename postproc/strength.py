@@ -119,6 +119,22 @@ def markdown(t: pd.DataFrame, g: pd.DataFrame, j: pd.DataFrame | None, ref_label
     for col, label in (("peak", "sin φ at peak"), ("cs", "sin φ at critical state")):
         verdict, detail = _trend(trend_groups, col, +1)
         lines.append(f"| {label} grows with b | {verdict} | {detail} |")
+    lines += ["", "## Published values", "",
+              "Estrada, Taboada and Radjai (PRE 78, 021301, 2008) shear disks whose rolling moment is capped at a "
+              "rolling-friction threshold: the steady-state strength is controlled either by rolling resistance or by "
+              "sliding friction, and it saturates once rolling is hindered enough. This law has no cap. What it does "
+              "instead is below: the growth of sin φ per unit b between consecutive b (the per-point means), which "
+              "falls where sliding takes over.", "",
+              "| μ | " + " | ".join(("sin φ cs", "sin φ peak")) + " |", "|---|---|---|"]
+    for mu, m in g.sort_values(["mu", "b"]).groupby("mu"):
+        if len(m) < 2:
+            continue
+        cells = []
+        for c in ("sin_phi_cs_mean", "sin_phi_peak_mean"):
+            b, v = m["b"].to_numpy(), m[c].to_numpy()
+            cells.append(", ".join(f"{(v[k + 1] - v[k]) / (b[k + 1] - b[k]):+.2f} ({b[k]:g}→{b[k + 1]:g})"
+                                   for k in range(len(b) - 1)))
+        lines.append(f"| {mu:g} | " + " | ".join(cells) + " |")
     if j is not None and len(j):
         lines += _jaky_markdown(j, f"## K against Jaky's K₀ = 1 − sin φ ({ref_label})",
                                 "K is the packing study's K = σ_h/σ_v at the same (μ, b); K₀ from the biaxial φ of "

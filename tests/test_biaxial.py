@@ -232,6 +232,8 @@ def test_a_biaxial_sweep_reports_strength_against_b_and_jaky_against_the_packing
     np.testing.assert_allclose(j["K_minus_K0_cs"], 0.0545, atol=2e-4)
     md = (sweep / "comparison.md").read_text()
     assert "| sin φ at critical state grows with b | yes |" in md and "Jaky" in md
+    # sin_cs = 0.30 + b (+ the seeds' 0.0015): it grows by +1.00 per unit b between consecutive b
+    assert "| 0.36 | +1.00 (0→0.05), +1.00 (0.05→0.1) |" in md and "Estrada" in md
     assert (sweep / "figures" / "jaky.png").stat().st_size > 0
 
 
