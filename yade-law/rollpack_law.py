@@ -35,8 +35,8 @@ The module knows nothing of any scenario: it adds disks and walls and builds the
 engines that integrate them (the YADE engine, rollpack.engines.yade, reads the state
 back).
 
-It is imported one way: as ``rollpack.engines.yade.law``, the one place that puts this
-folder on sys.path. It takes the contact model from the package (rollpack.model), so
+It is imported one way: as ``rollpack.engines.yade.law``, which loads this file by its path
+(nothing puts this folder on sys.path) and registers it as ``rollpack_law``. It takes the contact model from the package (rollpack.model), so
 it is not imported on its own; a YADE script of yours gets it with scripts/ on its
 path, ``from rollpack.engines.yade import law``.
 """

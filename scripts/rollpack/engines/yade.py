@@ -1,7 +1,7 @@
 """Debian's YADE 2023.02a behind the engine seam: the reference engine.
 
 The law is realised from YADE's own classes (yade-law/rollpack_law.py, which this module
-alone puts on sys.path and imports, as ``rollpack.engines.yade.law``: per-disk
+alone loads, from its file, as ``rollpack.engines.yade.law``: per-disk
 CohFrictMat, a frictionless wall FrictMat, the total-form rolling moment and a Python pass
 that writes the exact kr into every new contact). Options: ``verlet_dist`` of the collider
 (negative: that fraction of the smallest radius), ``rolling_mode`` (``exact``; ``stock`` and
@@ -15,6 +15,7 @@ removed walls (erased bodies). Each servo is a PyRunner labelled ``<wall>Servo``
 """
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import sys
@@ -29,9 +30,25 @@ from ..snapshot import Snapshot, angle_from_quaternion, contact_columns
 #: the one place the package locates it
 LAW_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))),
                        "yade-law")
-if LAW_DIR not in sys.path:
-    sys.path.insert(0, LAW_DIR)
-import rollpack_law as law  # noqa: E402
+
+
+def _load_law():
+    """yade-law/rollpack_law.py, loaded from its file (as engines.native loads its build), not looked
+    up on the import path; registered as ``rollpack_law``, the name its per-step PyRunner imports."""
+    if "rollpack_law" in sys.modules:
+        return sys.modules["rollpack_law"]
+    spec = importlib.util.spec_from_file_location("rollpack_law", os.path.join(LAW_DIR, "rollpack_law.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["rollpack_law"] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules["rollpack_law"]
+        raise
+    return module
+
+
+law = _load_law()
 
 WALL_AXES = {"bottom": 1, "left": 0, "right": 0, "top": 1}
 #: the sign of each wall's outward normal (the side away from the disks) along its axis
