@@ -125,7 +125,7 @@ def markdown(t: pd.DataFrame, g: pd.DataFrame, j: pd.DataFrame | None, ref_label
               "sliding friction, and it saturates once rolling is hindered enough. This law has no cap. What it does "
               "instead is below: the growth of sin φ per unit b between consecutive b (the per-point means), which "
               "falls where sliding takes over.", "",
-              "| μ | " + " | ".join(("sin φ cs", "sin φ peak")) + " |", "|---|---|---|"]
+              "| μ | sin φ cs | sin φ peak |", "|---|---|---|"]
     for mu, m in g.sort_values(["mu", "b"]).groupby("mu"):
         if len(m) < 2:
             continue

@@ -3,11 +3,8 @@
 tests drive one in-process Omega, reset before each test; scenario tests start the
 run script in subprocesses, as a user would."""
 import os
-import sys
 
 import pytest
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # YADE in-process: one thread (see rollpack.engines)
 
