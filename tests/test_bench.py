@@ -398,3 +398,61 @@ def test_scaling_section_rates_and_bytes_per_disk(bench):
     assert "| 1000 | 1000 | 1 | 0.625 | 1.25 | 100 | – |" in text
     assert "| 1001000 | 1001000 | 1 | 0.625 | 1.25 | 1100 | 1000 |" in text
     assert bench.section_scaling({}, 1000) == ([], [])
+
+
+# ------------------------------------------------------------------ two builds in lockstep
+
+LOCKSTEP = os.path.join(ROOT, "bench", "lockstep.py")
+
+
+@pytest.fixture(scope="module")
+def lockstep():
+    import lockstep as mod  # bench/ is on the test path (pytest.ini)
+    return mod
+
+
+def test_lockstep_ratio_is_per_round(lockstep):
+    # B twice as fast as A in every round, while the machine itself slows down 3x between rounds:
+    # the per-round ratio sees 2 throughout, the rates the machine's drift
+    a = [0.2, 0.4, 0.6, 0.2, 0.6]
+    b = [0.1, 0.2, 0.3, 0.1, 0.3]
+    s = lockstep.summary(a, b, n_disks=1000, steps=100)
+    assert s["ratio_median"] == pytest.approx(2.0) and s["ratio_q1"] == pytest.approx(2.0)
+    assert s["a_fastest_mps"] == pytest.approx(1000 * 100 / 0.2 / 1e6)
+    assert s["b_median_mps"] == pytest.approx(1000 * 100 / 0.2 / 1e6)  # the median round of B: 0.2 s
+    s = lockstep.summary([1.0, 1.0, 1.0, 1.0], [1.0, 0.5, 2.0, 1.0], n_disks=10, steps=1)
+    assert s["ratio_median"] == pytest.approx(1.0)
+    assert s["ratio_q1"] < 1.0 < s["ratio_q3"]
+    with pytest.raises(ValueError):
+        lockstep.summary([1.0], [1.0], n_disks=1, steps=1)
+
+
+def test_lockstep_refuses_bad_input_before_any_run(tmp_path):
+    build = os.path.join(ROOT, "native", "build")
+    for args, words in (([build, str(tmp_path / "none"), "x.npz"], "no build folder"),
+                        ([build, build, str(tmp_path / "none.npz")], "no checkpoint"),
+                        ([build, build, LOCKSTEP, "--rounds", "1"], "--rounds must be")):
+        r = subprocess.run(["/usr/bin/python3", LOCKSTEP, *args], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and words in r.stderr, (args, r.stderr)
+
+
+def test_lockstep_steps_one_checkpoint_in_two_processes(tmp_path):
+    from rollpack import engines
+    from rollpack.model import ContactModel, Dynamics
+    from rollpack.placement import place_disks
+    x, y, r = place_disks(60, 0.01, 0.01, 0.474e-3, 1.423e-3, seed=3)
+    e = engines.create("native", ContactModel.study(b=0.05, mu=0.36), Dynamics(dt=1e-6, gravity=50.0, damping=0.2))
+    e.add_disks(x, y, r)
+    for wall, pos in (("bottom", 0.0), ("left", 0.0), ("right", 0.01)):
+        e.add_wall(wall, pos)
+    e.start()
+    e.run(100)
+    ck = str(tmp_path / "heap.native.npz")
+    e.save(ck)
+    build = os.path.join(ROOT, "native", "build")
+    out = subprocess.run(["/usr/bin/python3", LOCKSTEP, build, build, ck, "--rounds", "4", "--steps", "50", "--json"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout.strip().splitlines()[-1])
+    assert (s["n_disks"], s["rounds"], s["steps_per_round"], s["threads"]) == (60, 4, 50, 1)
+    assert s["ratio_q1"] <= s["ratio_median"] <= s["ratio_q3"] and s["a_fastest_mps"] > 0
