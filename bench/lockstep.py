@@ -8,11 +8,12 @@ on the same checkpoint and alternates short run() calls between them (A B, B A, 
 that each round's two timings see the same machine; the ratio of each round is kept, and the
 median over the rounds, with its quartiles, is the speed-up of B over A.
 
-    /usr/bin/python3 bench/lockstep.py BUILD_A BUILD_B CHECKPOINT [--threads 1] [--threads-b T]
-        [--rounds 30] [--steps 150]
+    /usr/bin/python3 bench/lockstep.py BUILD_A BUILD_B CHECKPOINT [--threads 1] [--rounds 30] [--steps 150]
 
---threads-b runs B on another thread count (default: --threads). With one build as both A and
-B, `--threads 1 --threads-b 2` measures what a second thread gives, in the same lockstep.
+A cross-check, not a benchmark: on that VM, alternating the two processes also halved both
+processes' rates, and a 1-thread against 2-thread comparison in lockstep gave 1.70 where
+standalone runs gave 1.87-2.0 (bench/BUILDS.md). Compare builds at one thread count with it,
+and trust standalone runs in a steady phase of the machine over it.
 
 Prints one line (and, with --json, a JSON line): each build's rate [M particle-steps/s], fastest
 and median round, and the median ratio B/A with its quartiles. Run it with nothing else on the
@@ -72,7 +73,6 @@ def main(argv) -> int:
     ap.add_argument("build_b")
     ap.add_argument("checkpoint")
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--threads-b", type=int, default=None, help="B's thread count (default: --threads)")
     ap.add_argument("--rounds", type=int, default=30)
     ap.add_argument("--steps", type=int, default=150, help="steps per run() call")
     ap.add_argument("--json", action="store_true")
@@ -82,13 +82,10 @@ def main(argv) -> int:
             ap.error(f"no build folder {b}")
     if not os.path.exists(a.checkpoint):
         ap.error(f"no checkpoint {a.checkpoint}")
-    if a.threads_b is None:
-        a.threads_b = a.threads
-    if a.rounds < 2 or a.steps < 1 or a.threads < 1 or a.threads_b < 1:
-        ap.error("--rounds must be >= 2, --steps, --threads and --threads-b >= 1")
-    ps = [subprocess.Popen([sys.executable, os.path.abspath(__file__), "--worker", b, a.checkpoint, str(t)],
-                           stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-          for b, t in ((a.build_a, a.threads), (a.build_b, a.threads_b))]
+    if a.rounds < 2 or a.steps < 1 or a.threads < 1:
+        ap.error("--rounds must be >= 2, --steps and --threads >= 1")
+    ps = [subprocess.Popen([sys.executable, os.path.abspath(__file__), "--worker", b, a.checkpoint, str(a.threads)],
+                           stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) for b in (a.build_a, a.build_b)]
     sizes = [p.stdout.readline().strip() for p in ps]
     if not all(s.isdigit() for s in sizes):
         for p in ps:
@@ -111,9 +108,8 @@ def main(argv) -> int:
         p.stdin.close()
         p.wait()
     s = summary(ta, tb, int(sizes[0]), a.steps)
-    s["threads"], s["threads_b"] = a.threads, a.threads_b
-    threads = f"{a.threads}" if a.threads == a.threads_b else f"A {a.threads}, B {a.threads_b}"
-    print(f"{os.path.basename(a.checkpoint)}: {s['n_disks']:,} disks, {threads} thread(s), {s['rounds']} rounds of "
+    s["threads"] = a.threads
+    print(f"{os.path.basename(a.checkpoint)}: {s['n_disks']:,} disks, {a.threads} thread(s), {s['rounds']} rounds of "
           f"{a.steps} steps: A {s['a_fastest_mps']:.2f} (median {s['a_median_mps']:.2f}), B {s['b_fastest_mps']:.2f} "
           f"(median {s['b_median_mps']:.2f}) M particle-steps/s; B/A {s['ratio_median']:.3f} "
           f"(quartiles {s['ratio_q1']:.3f}-{s['ratio_q3']:.3f})")

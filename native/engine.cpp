@@ -34,7 +34,8 @@ bool Engine::cpu_has_avx2() {
 void Engine::set_simd(bool on) {
     if (on && !cpu_has_avx2()) throw std::invalid_argument("this CPU has no AVX2: the vector pair pass cannot run");
     simd_ = on;
-    routed_for_ = 0;  // the thread ranges are cut by the pass's costs (route())
+    routed_for_ = 0;
+    live_for_ = 0;  // the thread ranges are cut by the pass's costs (route())
 }
 
 void Engine::add_disks(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& r,
@@ -263,6 +264,7 @@ void Engine::rebuild() {
     max_disp2_ = 0.0;
     need_rebuild_ = false;
     routed_for_ = 0;
+    live_for_ = 0;
     ++rebuilds_;
 }
 
@@ -337,6 +339,7 @@ void Engine::route() {
         if (flag_[p] & kGatherJ) gather_list_[fill[gather_body_[k.j]]++] = (int64_t(p) << 2) | ((wall ? 0 : 1) << 1) | wall;
     }
     routed_for_ = T;
+    live_for_ = 0;
 }
 
 // ------------------------------------------------------------------ one pair
@@ -539,17 +542,47 @@ __attribute__((target("avx2"), always_inline)) static inline Lanes4 load_bodies(
     return L;
 }
 
-// The same pass, four consecutive candidates at a time in the four lanes of AVX2 registers, for
-// angle rotation and the steps that keep no geometry. Each lane evaluates the very expressions of
+// The same pass, four contacts at a time in the four lanes of AVX2 registers, for angle rotation
+// and the steps that keep no geometry: the real contacts and the candidates that become ones in
+// this step, in ascending pair index (the others add nothing to any body). Each lane evaluates the very expressions of
 // compute_disk_pair (the same operations in the same order, each correctly rounded as in scalar
 // code, and no multiply-add: the target enables AVX2 only, not FMA), and the forces are then
 // summed into the bodies lane by lane in ascending pair index. So every bit is the scalar pass's.
 // A pair that is not the common case takes the scalar path in its turn: a contact that forms or
 // ends in this step, a relative rotation that must be wrapped; a group of four with a wall pair
 // is all scalar.
-template <bool Routed>
-__attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::size_t p1) {
+// the candidates of [p0, p1) that are not contacts and become ones in this step, ascending: the
+// tests of compute_disk_pair [3.1] and compute_wall_pair [4], on the same numbers
+void Engine::find_forming(std::size_t p0, std::size_t p1, std::vector<int32_t>& forming) const {
     const int n = n_disks();
+    forming.clear();
+    for (std::size_t p = p0; p < p1; ++p) {
+        if (flag_[p] & kReal) continue;
+        const PairKey k = key_[p];
+        const Body& b1 = body_[k.i];
+        if (k.j < n) {
+            const Body& b2 = body_[k.j];
+            const double dx = b2.x - b1.x, dy = b2.y - b1.y, D = b1.r + b2.r;
+            if (!(D * D - (dx * dx + dy * dy) < 0)) forming.push_back(int32_t(p));
+        } else {
+            const Wall& W = walls_[k.j - n];
+            const double dist = ((W.axis == 0 ? b1.x : b1.y) + 0.0) - W.pos;
+            if (!(std::fabs(dist) > b1.r)) forming.push_back(int32_t(p));
+        }
+    }
+}
+
+template <bool Routed>
+__attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::size_t p1, int t) {
+    const int n = n_disks();
+    // the lanes: the real contacts (lanes_[t].live, ascending) and the candidates that become contacts
+    // in this step (forming, ascending), merged in ascending index. A candidate that is neither
+    // adds nothing to any body in the scalar pass, so leaving it out keeps every sum's order.
+    std::vector<int32_t>& live = lanes_[t].live;
+    std::vector<int32_t>& next = lanes_[t].next;
+    std::vector<int32_t>& forming = lanes_[t].forming;
+    find_forming(p0, p1, forming);
+    next.clear();
     ContactForce f_scratch;
     ContactGeometry g_scratch;
     const double* bx = reinterpret_cast<const double*>(body_.data());  // a Body is 8 doubles: field f of body i is bx[8*i + f]
@@ -561,55 +594,54 @@ __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::siz
     const __m256d pi = _mm256_set1_pd(M_PI), mpi = _mm256_set1_pd(-M_PI);
     const __m256d dt = _mm256_set1_pd(dyn_.dt), tan_phi = _mm256_set1_pd(tan_phi_);
     const __m256d kn_model = _mm256_set1_pd(model_.kn), b_model = _mm256_set1_pd(model_.b);
-    const __m256i split = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
-    const __m128i last_disk = _mm_set1_epi32(n - 1);
     alignas(32) double FX[4], FY[4], T1[4], T2[4], MZ[4];
-    std::size_t p = p0;
-    for (; p + 4 <= p1; p += 4) {
-        const __m256i keys = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(&key_[p]));
-        const __m256i ij = _mm256_permutevar8x32_epi32(keys, split);
-        const __m128i vi = _mm256_castsi256_si128(ij), vj = _mm256_extracti128_si256(ij, 1);
-        uint32_t flags;
-        std::memcpy(&flags, &flag_[p], 4);
-        const __m256i real_bits = _mm256_and_si256(_mm256_cvtepu8_epi64(_mm_cvtsi32_si128(int(flags))),
-                                                   _mm256_set1_epi64x(kReal));
-        const __m256d real = _mm256_castsi256_pd(_mm256_cmpeq_epi64(real_bits, _mm256_set1_epi64x(kReal)));
-        const int real_m = _mm256_movemask_pd(real);
-        if (_mm_movemask_epi8(_mm_cmpgt_epi32(vj, last_disk))) {  // a wall pair: scalar
-            for (std::size_t q = p; q < p + 4; ++q) one_pair<false, Routed>(q, f_scratch, g_scratch);
+    std::size_t a = 0, b = 0;
+    const std::size_t na = live.size(), nf = forming.size();
+    auto take = [&]() -> int32_t {
+        return (b >= nf || (a < na && live[a] < forming[b])) ? live[a++] : forming[b++];
+    };
+    auto scalar = [&](int32_t q) {
+        one_pair<false, Routed>(std::size_t(q), f_scratch, g_scratch);
+        if (flag_[q] & kReal) next.push_back(q);
+    };
+    while (na + nf - a - b >= 4) {
+        alignas(16) int32_t Q[4], I[4], J[4];
+        int real_m = 0, wall = 0;
+        for (int l = 0; l < 4; ++l) {
+            Q[l] = take();
+            const PairKey k = key_[Q[l]];
+            I[l] = k.i << 3;
+            J[l] = k.j << 3;
+            wall |= k.j >= n;
+            real_m |= (flag_[Q[l]] & kReal) << l;
+        }
+        if (wall) {  // a wall pair: scalar
+            for (int l = 0; l < 4; ++l) scalar(Q[l]);
             continue;
         }
-        alignas(16) int32_t I[4], J[4];
-        _mm_store_si128(reinterpret_cast<__m128i*>(I), _mm_slli_epi32(vi, 3));
-        _mm_store_si128(reinterpret_cast<__m128i*>(J), _mm_slli_epi32(vj, 3));
         const Lanes4 B1 = load_bodies(bx, I), B2 = load_bodies(bx, J);
         const __m256d x1 = B1.x, x2 = B2.x, y1 = B1.y, y2 = B2.y, r1 = B1.r, r2 = B2.r;
         const __m256d dx = _mm256_sub_pd(x2, x1), dy = _mm256_sub_pd(y2, y1);
         const __m256d D = _mm256_add_pd(r1, r2);
         const __m256d d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-        // [3.1] a candidate that is not a contact becomes one unless D^2 - |d|^2 < 0
-        const __m256d apart = _mm256_cmp_pd(_mm256_sub_pd(_mm256_mul_pd(D, D), d2), zero, _CMP_LT_OQ);
         // a pair that becomes a contact in this step takes the scalar path
-        const int forms_m = ~(real_m | _mm256_movemask_pd(apart)) & 15;
-        if ((real_m | forms_m) == 0) {  // no contact among the four
-            if (Routed)
-                for (int l = 0; l < 4; ++l)
-                    if (flag_[p + l] & (kGatherI | kGatherJ)) force_[p + l].active = false;
-            continue;
-        }
+        const int forms_m = ~real_m & 15;
         // the four contact states (each 10 doubles: fsx fsy nox noy | q10w q10z q20w q20z | kn ks)
-        const double* cs = &state_[p].fsx;
+        const double* c0 = &state_[Q[0]].fsx;
+        const double* c1 = &state_[Q[1]].fsx;
+        const double* c2 = &state_[Q[2]].fsx;
+        const double* c3 = &state_[Q[3]].fsx;
         __m256d fsx0, fsy0, nox, noy, kn, ks, q10z, q20z;
-        transpose4(_mm256_loadu_pd(cs), _mm256_loadu_pd(cs + 10), _mm256_loadu_pd(cs + 20), _mm256_loadu_pd(cs + 30),
+        transpose4(_mm256_loadu_pd(c0), _mm256_loadu_pd(c1), _mm256_loadu_pd(c2), _mm256_loadu_pd(c3),
                    fsx0, fsy0, nox, noy);
         {
-            const __m256d q0 = _mm256_loadu_pd(cs + 4), q1 = _mm256_loadu_pd(cs + 14);
-            const __m256d q2 = _mm256_loadu_pd(cs + 24), q3 = _mm256_loadu_pd(cs + 34);
+            const __m256d q0 = _mm256_loadu_pd(c0 + 4), q1 = _mm256_loadu_pd(c1 + 4);
+            const __m256d q2 = _mm256_loadu_pd(c2 + 4), q3 = _mm256_loadu_pd(c3 + 4);
             const __m256d h01 = _mm256_unpackhi_pd(q0, q1), h23 = _mm256_unpackhi_pd(q2, q3);
             q10z = _mm256_permute2f128_pd(h01, h23, 0x20);
             q20z = _mm256_permute2f128_pd(h01, h23, 0x31);
-            const __m256d k02 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(cs + 8)), _mm_loadu_pd(cs + 28), 1);
-            const __m256d k13 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(cs + 18)), _mm_loadu_pd(cs + 38), 1);
+            const __m256d k02 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(c0 + 8)), _mm_loadu_pd(c2 + 8), 1);
+            const __m256d k13 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(c1 + 8)), _mm_loadu_pd(c3 + 8), 1);
             kn = _mm256_unpacklo_pd(k02, k13);
             ks = _mm256_unpackhi_pd(k02, k13);
         }
@@ -624,7 +656,6 @@ __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::siz
                                          _mm256_or_pd(_mm256_cmp_pd(bending, pi, _CMP_GT_OQ),
                                                       _mm256_cmp_pd(bending, mpi, _CMP_LT_OQ)));
         const int scalar_m = forms_m | (_mm256_movemask_pd(odd) & real_m);
-        const int vector_m = real_m & ~scalar_m;
         // geometry [3.2], [3.3]
         const __m256d s1 = _mm256_sub_pd(r1, _mm256_mul_pd(half, pen));
         const __m256d cpx = _mm256_add_pd(x1, _mm256_mul_pd(s1, nx)), cpy = _mm256_add_pd(y1, _mm256_mul_pd(s1, ny));
@@ -669,16 +700,13 @@ __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::siz
         __m256d row[4];  // (fsx, fsy, nox, noy) of each lane: the first 4 doubles of its ContactState
         transpose4(fsx, fsy, nx, ny, row[0], row[1], row[2], row[3]);
         for (int l = 0; l < 4; ++l) {
-            const std::size_t q = p + l;
+            const std::size_t q = std::size_t(Q[l]);
             const uint8_t route = Routed ? uint8_t(flag_[q] & (kGatherI | kGatherJ)) : uint8_t(0);
             if (scalar_m >> l & 1) {
-                one_pair<false, Routed>(q, f_scratch, g_scratch);
+                scalar(Q[l]);
                 continue;
             }
-            if (!(vector_m >> l & 1)) {
-                if (route) force_[q].active = false;
-                continue;
-            }
+            next.push_back(Q[l]);
             _mm256_storeu_pd(&state_[q].fsx, row[l]);
             if (route) force_[q] = ContactForce{FX[l], FY[l], T1[l], T2[l], MZ[l], true};
             if (!(route & kGatherI)) {
@@ -693,7 +721,25 @@ __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::siz
             }
         }
     }
-    for (; p < p1; ++p) one_pair<false, Routed>(p, f_scratch, g_scratch);
+    while (a + b < na + nf) scalar(take());
+    live.swap(next);
+}
+
+void Engine::make_live() {
+    // each thread's real contacts, ascending; a candidate that is not one carries no force
+    // (the gather reads force_.active of every candidate of a gathered body)
+    const int T = threads_;
+    lanes_.resize(T);
+    for (int t = 0; t < T; ++t) {
+        const std::size_t p0 = T == 1 ? 0 : seg_[t], p1 = T == 1 ? key_.size() : seg_[t + 1];
+        std::vector<int32_t>& live = lanes_[t].live;
+        live.clear();
+        for (std::size_t p = p0; p < p1; ++p) {
+            if (flag_[p] & kReal) live.push_back(int32_t(p));
+            else force_[p].active = false;
+        }
+    }
+    live_for_ = T;
 }
 #endif
 
@@ -893,13 +939,20 @@ void Engine::step(bool record) {
     if (threads_ == 1) {
         std::fill(load_.begin(), load_.end(), Load{});
         for (Wall& W : walls_) W.fx = W.fy = W.t = 0.0;
-        if (record) pairs<true, false>(0, np);
-        else if (vector_pass()) pairs_avx2<false>(0, np);
-        else pairs<false, false>(0, np);
+        if (record || !vector_pass()) {
+            if (record) pairs<true, false>(0, np);
+            else pairs<false, false>(0, np);
+            live_for_ = 0;  // the scalar pass makes and ends contacts too
+        } else {
+            if (live_for_ != 1) make_live();
+            pairs_avx2<false>(0, np, 0);
+        }
         d2max = std::max(d2max, integrate(0, n));
     } else {
         if (routed_for_ != threads_) route();
         const int T = threads_;
+        const bool vector = !record && vector_pass();
+        if (vector && live_for_ != T) make_live();
         // one parallel region per step: the pair pass over the thread's own candidates, one
         // barrier, then the gather of the bodies routed to it and the integration of its disks
 #pragma omp parallel num_threads(T) reduction(max : d2max)
@@ -910,7 +963,7 @@ void Engine::step(bool record) {
 #endif
             std::fill(load_.begin() + lo_[t], load_.begin() + lo_[t + 1], Load{});
             if (record) pairs<true, true>(seg_[t], seg_[t + 1]);
-            else if (vector_pass()) pairs_avx2<true>(seg_[t], seg_[t + 1]);
+            else if (vector) pairs_avx2<true>(seg_[t], seg_[t + 1], t);
             else pairs<false, true>(seg_[t], seg_[t + 1]);
 #pragma omp barrier
             gather(gdisk_[t], gdisk_[t + 1]);
@@ -918,6 +971,7 @@ void Engine::step(bool record) {
             d2max = std::max(d2max, integrate(lo_[t], lo_[t + 1]));
         }
     }
+    if (threads_ > 1 && !(!record && vector_pass())) live_for_ = 0;
     max_disp2_ = d2max;
     for (Wall& W : walls_) W.pos = W.pos + (W.axis == 0 ? W.vx : W.vy) * dyn_.dt;
     for (const Servo& S : servos_) {

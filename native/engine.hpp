@@ -15,15 +15,18 @@
 //
 // Memory layout: the scalar pass reads, for every candidate, an 8-byte key and a flag byte; the
 // 80-byte contact state only for pairs that touch; and the two 64-byte bodies. The vector pass
-// (below) reads the states of a group of four whenever one of them touches.
+// (below) reads the states of the contacts only.
 //
 // Where the CPU has AVX2 (chosen at run time, so the build needs no -march), angle rotation's
-// steps that keep no geometry visit four consecutive candidates at a time in the four lanes of
-// 256-bit registers, and integrate four disks at a time (pairs_avx2, integrate_avx2). Each lane
-// does the scalar code's operations in its order, without multiply-adds, and the forces are
-// summed lane by lane in ascending pair index, so the result is the scalar pass's to the bit
-// (tests/test_native_simd.py); the rare pairs and disks that are not the common case (a contact
-// forming or ending, a wall, a blocked disk) take the scalar code in their turn.
+// steps that keep no geometry visit the real contacts four at a time in the four lanes of
+// 256-bit registers, and integrate four disks at a time (pairs_avx2, integrate_avx2). A scalar
+// scan first finds the few candidates that become contacts in the step; they are merged into
+// the contacts in ascending pair index, and a candidate that is neither adds nothing to any
+// body, so every body's sum keeps its order. Each lane does the scalar code's operations in its
+// order, without multiply-adds, and the forces are summed lane by lane in ascending pair index,
+// so the result is the scalar pass's to the bit (tests/test_native_simd.py); the rare pairs and
+// disks that are not the common case (a contact forming or ending, a wall, a blocked disk) take
+// the scalar code in their turn.
 //
 // Bodies: disks have ids 0..n_disks-1 (added once), walls follow in the order they are added.
 // Units: SI. Angles of disks are held as unit quaternions (w, z) about the z axis.
@@ -236,24 +239,27 @@ public:
     std::vector<Servo> servos_;  //!< in the order started, at most one per wall
 
     //! After the state above was written from a checkpoint: drop derived data, rebuild on next step.
-    void invalidate() { need_rebuild_ = true; }
+    void invalidate() { need_rebuild_ = true; live_for_ = 0; }
 
 private:
     // record: keep each pair's force and geometry for snapshots; run() asks it of its last step only
     void step(bool record);
     template <bool Record, bool Routed> void pairs(std::size_t p0, std::size_t p1);
 #if ROLLPACK_X86
-    template <bool Routed> void pairs_avx2(std::size_t p0, std::size_t p1);
+    template <bool Routed> void pairs_avx2(std::size_t p0, std::size_t p1, int t);
+    void make_live();
     double integrate_avx2(int lo, int hi);
     bool vector_pass() const { return simd_ && rotation_ == Rotation::Angle; }
 #else
-    template <bool Routed> void pairs_avx2(std::size_t, std::size_t) {}
+    template <bool Routed> void pairs_avx2(std::size_t, std::size_t, int) {}
+    void make_live() {}
     bool vector_pass() const { return false; }
 #endif
     template <bool Record, bool Routed>
     inline void one_pair(std::size_t p, ContactForce& f_scratch, ContactGeometry& g_scratch);
     void gather(int g0, int g1);
     void rebuild();
+    void find_forming(std::size_t p0, std::size_t p1, std::vector<int32_t>& forming) const;
     void route();
     bool must_rebuild() const;
     inline bool compute_disk_pair(std::size_t p, ContactForce& f, ContactGeometry& g);
@@ -292,6 +298,17 @@ private:
     std::vector<std::size_t> seg_;
     std::vector<int32_t> gather_body_, gather_id_, gather_start_;  //!< body -> gather index (-1: none), and back
     std::vector<int64_t> gather_list_;
+
+    // the vector pass (pairs_avx2): thread t's real contacts in ascending candidate index, as
+    // the last vector step left them; live_for_ is the thread count they were listed for (0:
+    // list again, after a rebuild, a routing or a step of the scalar pass)
+    int live_for_ = 0;
+    //! one thread's lists, on cache lines of their own: each push_back writes its vector's end,
+    //! which another thread's lists must not share a line with
+    struct alignas(64) LaneLists {
+        std::vector<int32_t> live, next, forming;
+    };
+    std::vector<LaneLists> lanes_;
 };
 
 }  // namespace rollpack

@@ -432,7 +432,7 @@ def test_lockstep_refuses_bad_input_before_any_run(tmp_path):
     for args, words in (([build, str(tmp_path / "none"), "x.npz"], "no build folder"),
                         ([build, build, str(tmp_path / "none.npz")], "no checkpoint"),
                         ([build, build, LOCKSTEP, "--rounds", "1"], "--rounds must be"),
-                        ([build, build, LOCKSTEP, "--threads-b", "0"], "--threads-b >= 1")):
+                        ([build, build, LOCKSTEP, "--threads", "0"], "--threads >= 1")):
         r = subprocess.run(["/usr/bin/python3", LOCKSTEP, *args], capture_output=True, text=True, timeout=60)
         assert r.returncode == 2 and words in r.stderr, (args, r.stderr)
 
@@ -451,10 +451,10 @@ def test_lockstep_steps_one_checkpoint_in_two_processes(tmp_path):
     ck = str(tmp_path / "heap.native.npz")
     e.save(ck)
     build = os.path.join(ROOT, "native", "build")
-    for extra, threads in (([], (1, 1)), (["--threads-b", "2"], (1, 2))):
+    for threads in (1, 2):
         out = subprocess.run(["/usr/bin/python3", LOCKSTEP, build, build, ck, "--rounds", "4", "--steps", "50", "--json",
-                              *extra], capture_output=True, text=True, timeout=300)
+                              "--threads", str(threads)], capture_output=True, text=True, timeout=300)
         assert out.returncode == 0, out.stderr
         s = json.loads(out.stdout.strip().splitlines()[-1])
-        assert (s["n_disks"], s["rounds"], s["steps_per_round"], s["threads"], s["threads_b"]) == (60, 4, 50, *threads)
+        assert (s["n_disks"], s["rounds"], s["steps_per_round"], s["threads"]) == (60, 4, 50, threads)
         assert s["ratio_q1"] <= s["ratio_median"] <= s["ratio_q3"] and s["a_fastest_mps"] > 0
