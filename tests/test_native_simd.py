@@ -1,8 +1,8 @@
 """The native engine's vector pass (AVX2, four pairs and four disks at a time) against its
 scalar pass: the same bits, whatever the CPU runs.
 
-Where the CPU has AVX2 the engine steps angle rotation four candidate pairs at a time and
-integrates four disks at a time; elsewhere it runs the one-pair, one-disk code. Each lane does
+Where the CPU has AVX2 the engine steps angle rotation four contacts at a time (the real ones,
+merged in order with those forming in the step) and integrates four disks at a time; elsewhere it runs the one-pair, one-disk code. Each lane does
 the scalar code's operations in its order, so a run's result must not depend on which pass ran:
 otherwise a checkpoint written on one node would resume differently on another. This runs one
 heap through what every scenario does to the engine (contacts forming, sliding, rolling and
