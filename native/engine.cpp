@@ -34,8 +34,8 @@ bool Engine::cpu_has_avx2() {
 void Engine::set_simd(bool on) {
     if (on && !cpu_has_avx2()) throw std::invalid_argument("this CPU has no AVX2: the vector pair pass cannot run");
     simd_ = on;
-    routed_for_ = 0;
-    live_for_ = 0;  // the thread ranges are cut by the pass's costs (route())
+    routed_for_ = 0;  // the thread ranges are cut by the pass's costs (route())
+    live_for_ = 0;
 }
 
 void Engine::add_disks(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& r,
@@ -542,15 +542,6 @@ __attribute__((target("avx2"), always_inline)) static inline Lanes4 load_bodies(
     return L;
 }
 
-// The same pass, four contacts at a time in the four lanes of AVX2 registers, for angle rotation
-// and the steps that keep no geometry: the real contacts and the candidates that become ones in
-// this step, in ascending pair index (the others add nothing to any body). Each lane evaluates the very expressions of
-// compute_disk_pair (the same operations in the same order, each correctly rounded as in scalar
-// code, and no multiply-add: the target enables AVX2 only, not FMA), and the forces are then
-// summed into the bodies lane by lane in ascending pair index. So every bit is the scalar pass's.
-// A pair that is not the common case takes the scalar path in its turn: a contact that forms or
-// ends in this step, a relative rotation that must be wrapped; a group of four with a wall pair
-// is all scalar.
 // the candidates of [p0, p1) that are not contacts and become ones in this step, ascending: the
 // tests of compute_disk_pair [3.1] and compute_wall_pair [4], on the same numbers
 void Engine::find_forming(std::size_t p0, std::size_t p1, std::vector<int32_t>& forming) const {
@@ -572,11 +563,21 @@ void Engine::find_forming(std::size_t p0, std::size_t p1, std::vector<int32_t>& 
     }
 }
 
+// The same pass, four contacts at a time in the four lanes of AVX2 registers, for angle rotation
+// and the steps that keep no geometry: the real contacts and the candidates that become ones in
+// this step, in ascending pair index (the others add nothing to any body). Each lane evaluates
+// the very expressions of compute_disk_pair (the same operations in the same order, each
+// correctly rounded as in scalar code, and no multiply-add: the target enables AVX2 only, not
+// FMA), and the forces are then summed into the bodies lane by lane in ascending pair index. So
+// every bit is the scalar pass's.
+// A pair that is not the common case takes the scalar path in its turn: a contact that forms or
+// ends in this step, a relative rotation that must be wrapped; a group of four with a wall pair
+// is all scalar.
 template <bool Routed>
 __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::size_t p1, int t) {
     const int n = n_disks();
-    // the lanes: the real contacts (lanes_[t].live, ascending) and the candidates that become contacts
-    // in this step (forming, ascending), merged in ascending index. A candidate that is neither
+    // the lanes: the real contacts (lanes_[t].live, ascending) and the candidates that become
+    // contacts in this step (forming, ascending), merged in ascending index. A candidate that is neither
     // adds nothing to any body in the scalar pass, so leaving it out keeps every sum's order.
     std::vector<int32_t>& live = lanes_[t].live;
     std::vector<int32_t>& next = lanes_[t].next;
