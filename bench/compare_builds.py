@@ -32,22 +32,29 @@ import numpy as np
 import repo_path  # noqa: F401  (bench/repo_path.py: makes rollpack importable)
 
 
-def worker(build: str, checkpoint: str, steps: int, chunk: int, threads: int, out: str,
-           rotation: str | None = None) -> None:
+def load_engine(build: str, checkpoint: str, threads: int, rotation: str | None = None):
+    """The compiled engine of `build` with `checkpoint` loaded, under the law and dynamics the
+    checkpoint records (rotation: the checkpoint's unless given). One build per process: the
+    module is loaded once (bench/lockstep.py uses this too)."""
     from rollpack import engines
     from rollpack.engines import native
     from rollpack.engines.native import read_checkpoint
     from rollpack.model import ContactModel, Dynamics
     native.BUILD = os.path.abspath(build)  # before the first load: the adapter then runs this build
-    rn = native.module()
-
     meta, _ = read_checkpoint(checkpoint)
     law, dyn = meta["law"], meta["dynamics"]
     model = ContactModel.study(b=law["b"], mu=law["mu"], kn=law["kn"], ks=law["ks"],
                                areal_density=law["areal_density"])
     eng = engines.load("native", checkpoint, model, Dynamics(**dyn), threads=threads,
                        native_rotation=rotation or meta.get("rotation", "quaternion"))
-    e = eng._e
+    return eng._e
+
+
+def worker(build: str, checkpoint: str, steps: int, chunk: int, threads: int, out: str,
+           rotation: str | None = None) -> None:
+    from rollpack.engines import native
+    e = load_engine(build, checkpoint, threads, rotation)
+    rn = native.module()
     arrays = {}
     done, k, seconds = 0, 0, 0.0
     while done < steps:

@@ -48,17 +48,8 @@ def summary(times_a: list, times_b: list, n_disks: int, steps: int) -> dict:
 def worker(build: str, checkpoint: str, threads: int) -> None:
     """Loads the checkpoint into `build`, then runs the steps read from stdin, one number per
     line, and answers each with the run() call's seconds."""
-    from rollpack import engines
-    from rollpack.engines import native
-    from rollpack.engines.native import read_checkpoint
-    from rollpack.model import ContactModel, Dynamics
-    native.BUILD = os.path.abspath(build)
-    meta, _ = read_checkpoint(checkpoint)
-    law = meta["law"]
-    model = ContactModel.study(b=law["b"], mu=law["mu"], kn=law["kn"], ks=law["ks"],
-                               areal_density=law["areal_density"])
-    e = engines.load("native", checkpoint, model, Dynamics(**meta["dynamics"]), threads=threads,
-                     native_rotation=meta.get("rotation", "quaternion"))._e
+    from compare_builds import load_engine  # bench/, this script's own folder
+    e = load_engine(build, checkpoint, threads)
     e.run(20)  # the first steps rebuild the neighbour list: not what is compared
     print(e.n_disks, flush=True)
     for line in sys.stdin:

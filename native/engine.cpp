@@ -344,6 +344,14 @@ void Engine::route() {
 
 // ------------------------------------------------------------------ one pair
 
+// Whether a candidate that is not a contact stays apart in this step: one test for the pair
+// pass and for the vector pass's scan (find_forming), so that both decide alike, to the bit.
+// Disks [3.1]: the test is D^2 - |d|^2 < 0, not overlap >= 0; D = r1 + r2, (dx, dy) = x2 - x1.
+static inline bool disks_apart(double dx, double dy, double D) { return D * D - (dx * dx + dy * dy) < 0; }
+// A disk and a wall [4]: the disk's signed distance from the wall, and whether it exceeds r.
+static inline double wall_distance(const Body& b, const Wall& W) { return ((W.axis == 0 ? b.x : b.y) + 0.0) - W.pos; }
+static inline bool wall_apart(double dist, double r) { return std::fabs(dist) > r; }
+
 inline __attribute__((always_inline)) bool Engine::compute_disk_pair(std::size_t p, ContactForce& f, ContactGeometry& g) {
     const PairKey key = key_[p];
     const Body& b1 = body_[key.i];
@@ -353,8 +361,7 @@ inline __attribute__((always_inline)) bool Engine::compute_disk_pair(std::size_t
     uint8_t& flag = flag_[p];
     bool is_new = false;
     if (!(flag & kReal)) {
-        const double D = r1 + r2;  // [3.1]: the test is D^2 - |d|^2 < 0, not overlap >= 0
-        if (D * D - (dx * dx + dy * dy) < 0) { f.active = false; return false; }
+        if (disks_apart(dx, dy, r1 + r2)) { f.active = false; return false; }
         is_new = true;
     }
     ContactState& c = state_[p];
@@ -422,13 +429,12 @@ inline __attribute__((always_inline)) bool Engine::compute_wall_pair(std::size_t
     const Body& b = body_[key.i];
     const Wall& W = walls_[key.j - n_disks()];
     const int ax = W.axis;
-    const double p2 = ax == 0 ? b.x : b.y;
     const double r = b.r;
-    const double dist = (p2 + 0.0) - W.pos;  // [4]
+    const double dist = wall_distance(b, W);
     uint8_t& flag = flag_[p];
     bool is_new = false;
     if (!(flag & kReal)) {
-        if (std::fabs(dist) > r) { f.active = false; return false; }
+        if (wall_apart(dist, r)) { f.active = false; return false; }
         is_new = true;
     }
     ContactState& c = state_[p];
@@ -543,7 +549,7 @@ __attribute__((target("avx2"), always_inline)) static inline Lanes4 load_bodies(
 }
 
 // the candidates of [p0, p1) that are not contacts and become ones in this step, ascending: the
-// tests of compute_disk_pair [3.1] and compute_wall_pair [4], on the same numbers
+// tests of compute_disk_pair and compute_wall_pair, on the same numbers
 void Engine::find_forming(std::size_t p0, std::size_t p1, std::vector<int32_t>& forming) const {
     const int n = n_disks();
     forming.clear();
@@ -553,12 +559,9 @@ void Engine::find_forming(std::size_t p0, std::size_t p1, std::vector<int32_t>& 
         const Body& b1 = body_[k.i];
         if (k.j < n) {
             const Body& b2 = body_[k.j];
-            const double dx = b2.x - b1.x, dy = b2.y - b1.y, D = b1.r + b2.r;
-            if (!(D * D - (dx * dx + dy * dy) < 0)) forming.push_back(int32_t(p));
-        } else {
-            const Wall& W = walls_[k.j - n];
-            const double dist = ((W.axis == 0 ? b1.x : b1.y) + 0.0) - W.pos;
-            if (!(std::fabs(dist) > b1.r)) forming.push_back(int32_t(p));
+            if (!disks_apart(b2.x - b1.x, b2.y - b1.y, b1.r + b2.r)) forming.push_back(int32_t(p));
+        } else if (!wall_apart(wall_distance(b1, walls_[k.j - n]), b1.r)) {
+            forming.push_back(int32_t(p));
         }
     }
 }
