@@ -196,7 +196,7 @@ bench-debs:
 	$(call apt_install,$(BENCH_DEBS))
 
 bench: setup-yade bench-debs
-	$(PY) bench/bench.py --sizes 1000,2000,5000,19186 --throughput-sizes 5000,19186 --full-threads 2 --reps 3
+	$(PY) bench/bench.py --sizes 1000,2000,5000,19186 --throughput-sizes 5000,19186 --full-threads 2 --compare-threads 1 --reps 3
 
 bench-quick: setup-yade bench-debs
 	$(PY) bench/bench.py --quick

@@ -32,6 +32,9 @@ Sections:
    protocol run at that size;
 5. time to result: the real runs' own records (summary.json: wall_clock_seconds, steps, phases,
    the share spent outside the engine), and `make paper` from the measured full-size run;
+   with --compare-threads K the full-size run is made again on K threads (bench/work/
+   pack-n<N>-threads<K>/), so the thread speed-up is measured on a whole run, both runs taking
+   the same steps (any thread count gives the same result);
 6. faster, same physics (the kept YADE micro-benchmarks, and the native counterpart): YADE's kr
    pass against its first version, YADE's collider Verlet distance and the native engine's
    neighbour skin on disks landing and piling up;
@@ -130,6 +133,9 @@ def parse_args(argv) -> argparse.Namespace:
     ap.add_argument("--runs-only", action="store_true", help="make (or keep) the real runs and their states, then stop")
     ap.add_argument("--full-threads", type=int, default=1,
                     help="threads of the largest real run (section 5; make paper's projection uses both counts)")
+    ap.add_argument("--compare-threads", type=int, default=None,
+                    help="also make the largest real run on this many threads (its own folder), so section 5 "
+                         "measures the thread speed-up on a whole run, not only on a settled state")
     ap.add_argument("--scaling-sizes", default=None,
                     help="comma-separated N of section 7, tiled from the smallest real run (default "
                          + ",".join(map(str, DEFAULT_SCALING)) + "; 'none' to skip)")
@@ -139,6 +145,9 @@ def parse_args(argv) -> argparse.Namespace:
     a.sizes = positive_ints(a.sizes, "--sizes") if a.sizes else list(default_sizes)
     if a.full_threads < 1:
         raise BenchError(f"bench: --full-threads must be >= 1, got {a.full_threads}")
+    if a.compare_threads is not None and (a.compare_threads < 1 or a.compare_threads == a.full_threads):
+        raise BenchError(f"bench: --compare-threads must be >= 1 and differ from --full-threads "
+                         f"({a.full_threads}), got {a.compare_threads}")
     if a.scaling_sizes == "none":
         a.scaling_sizes = []
     elif a.scaling_sizes:
@@ -158,6 +167,7 @@ def parse_args(argv) -> argparse.Namespace:
     if a.cores < 1:
         raise BenchError("bench: --cores must be positive")
     a.full = a.sizes[-1]
+    a.compare = None  # the largest run again on --compare-threads, made in main()
     a.scale = QUICK_SCALE if a.quick else 1.0
     a.out = a.out or (os.path.join(WORK, "quick") if a.quick else HERE)
     return a
@@ -208,11 +218,13 @@ def run_matches(summary: dict, n: int) -> list:
     return [k for k, v in want.items() if summary.get(k) != v]
 
 
-def run_record(n: int, keep: bool, current_version: str, threads: int = 1) -> dict:
+def run_record(n: int, keep: bool, current_version: str, threads: int = 1, tag: str = "") -> dict:
     """The real n-disk run: its summary and the bench's record of how it ran (load averages,
-    peak RSS); made when missing, re-made when another native build made it (unless `keep`)."""
-    out = os.path.join(WORK, f"pack-n{n}")
-    rec_path = os.path.join(WORK, f"pack-n{n}.run.json")
+    peak RSS); made when missing, re-made when another native build made it (unless `keep`).
+    `tag` names a second run of the same size (pack-n<N><tag>/), e.g. on another thread count."""
+    name = f"pack-n{n}{tag}"
+    out = os.path.join(WORK, name)
+    rec_path = os.path.join(WORK, f"{name}.run.json")
     summary_path = os.path.join(out, "summary.json")
     if os.path.exists(summary_path):
         s = json.load(open(summary_path))
@@ -228,15 +240,15 @@ def run_record(n: int, keep: bool, current_version: str, threads: int = 1) -> di
               f"not {current_version} on {threads}: kept as {old}, made again", flush=True)
         shutil.rmtree(old, ignore_errors=True)
         os.replace(out, old)
-        for stale in (rec_path, os.path.join(WORK, f"pack-n{n}.log")):
+        for stale in (rec_path, os.path.join(WORK, f"{name}.log")):
             if os.path.exists(stale):
                 os.remove(stale)
     os.makedirs(WORK, exist_ok=True)
     print(f"bench: the real run of {n} disks (native, {threads} thread(s)) -> {out}", flush=True)
     cmd = pack_command(n, out, threads)
     load0, t0 = os.getloadavg(), time.time()
-    rss_file = os.path.join(WORK, f"pack-n{n}.rss")
-    with open(os.path.join(WORK, f"pack-n{n}.log"), "a") as log:
+    rss_file = os.path.join(WORK, f"{name}.rss")
+    with open(os.path.join(WORK, f"{name}.log"), "a") as log:
         code = subprocess.call(timed(cmd, rss_file), stdout=log, stderr=subprocess.STDOUT,
                                env=dict(os.environ, OMP_NUM_THREADS=str(threads)))
     rss = read_rss(rss_file)
@@ -244,7 +256,7 @@ def run_record(n: int, keep: bool, current_version: str, threads: int = 1) -> di
                load_end=" ".join(f"{v:.2f}" for v in os.getloadavg()), started=t0, ended=time.time(), maxrss_kb=rss)
     write_json(rec_path, rec)
     if code != 0 or not os.path.exists(summary_path):
-        raise BenchError(f"bench: the {n}-disk run failed (exit {code}); see {WORK}/pack-n{n}.log")
+        raise BenchError(f"bench: the {n}-disk run failed (exit {code}); see {WORK}/{name}.log")
     print(f"bench: {n} disks done in {time.time() - t0:.0f} s", flush=True)
     s = json.load(open(summary_path))
     return dict(summary=s, run=rec, folder=out, stale=s.get("engine_version") != current_version)
@@ -555,22 +567,24 @@ def section_memory(tp: dict, th: dict | None, recs: dict, full: int) -> tuple:
 
 
 def section_time(recs: dict, full: int, slowdown: float | None, cores: int, paper: list,
-                 speedup2: float | None = None) -> tuple:
-    """recs: {n: run record}; paper: the paper table's rows (parameter dicts)."""
+                 speedup2: float | None = None, compare: dict | None = None) -> tuple:
+    """recs: {n: run record}; paper: the paper table's rows (parameter dicts); compare: the
+    full-size run again on another thread count (--compare-threads), or None."""
     md = ["## 5. Time to result: real runs of the protocol (native engine, dt = 5e-7 s)", "",
           "| N | threads | native build | steps | simulated s | wall s | steps/s | particle-steps/s | outside the engine "
           "| load average at start → end |", "|---|---|---|---|---|---|---|---|---|---|"]
     rows = []
-    for n in sorted(recs):
-        s, r = recs[n]["summary"], recs[n].get("run") or {}
+    for n, rec in [(n, recs[n]) for n in sorted(recs)] + ([(full, compare)] if compare else []):
+        s, r = rec["summary"], rec.get("run") or {}
         wall = s["wall_clock_seconds"]
         inside, outside = s.get("seconds_in_engine"), s.get("seconds_outside_engine")
         share = f"{outside / (inside + outside):.1%}" if inside else "not recorded"
-        build = s.get("engine_version", "?") + (" (not the current build)" if recs[n].get("stale") else "")
+        build = s.get("engine_version", "?") + (" (not the current build)" if rec.get("stale") else "")
         load = f"{r.get('load_start', '?').split()[0]} → {r.get('load_end', '?').split()[0]}" if r else "not recorded"
         md.append(f"| {n} | {s.get('threads', 1)} | {build} | {s['steps']} | {s['simulated_time']:.3f} | {wall:.0f} | {s['steps'] / wall:.0f} | "
                   f"{fmt_rate(n * s['steps'] / wall)} M | {share} | {load} |")
-        rows.append(dict(section="time", n=n, variant="total", steps=s["steps"], wall=wall,
+        rows.append(dict(section="time", n=n, variant="total" if rec is not compare else f"threads{s.get('threads', 1)}",
+                         steps=s["steps"], wall=wall,
                          simulated_time=s["simulated_time"],
                          value=(outside / (inside + outside)) if inside else None))
     md += ["", "| N | phase | steps | simulated s | converged |", "|---|---|---|---|---|"]
@@ -584,10 +598,26 @@ def section_time(recs: dict, full: int, slowdown: float | None, cores: int, pape
     full_threads = recs[full]["summary"].get("threads", 1)
     # the one-thread time of the full-size run: measured, or from section 3's thread speed-up
     t_full = t_measured if full_threads == 1 or not speedup2 else t_measured * speedup2
-    if full_threads == 2 and speedup2:
+    threads_of = {full_threads: t_measured}
+    if compare:
+        sc = compare["summary"]
+        t_c, threads_c = sc["wall_clock_seconds"], sc.get("threads", 1)
+        (t_lo, k_lo), (t_hi, k_hi) = sorted([(t_measured, full_threads), (t_c, threads_c)], key=lambda v: v[1])
+        same = sc["steps"] == recs[full]["summary"]["steps"] and \
+            {p: v["steps"] for p, v in sc["phases"].items()} == {p: v["steps"] for p, v in recs[full]["summary"]["phases"].items()}
+        md += [f"The same {full}-disk run on {k_lo} and on {k_hi} threads: {t_lo / 60:.1f} min against "
+               f"{t_hi / 60:.1f} min, **{t_lo / t_hi:.2f}x** measured on a whole run"
+               + (f" (section 3's settled packing: {speedup2:.2f}x)" if speedup2 and {k_lo, k_hi} == {1, 2} else "")
+               + (". Both took the same steps in every phase (any thread count gives the same result)."
+                  if same else ". **The two runs took different steps**: they are not the same run."), ""]
+        rows.append(dict(section="time", n=full, variant=f"threads{k_hi}/threads{k_lo}_whole_run", value=t_lo / t_hi))
+        threads_of[threads_c] = t_c
+    one_measured = 1 in threads_of
+    t_full = threads_of[1] if one_measured else t_full
+    if full_threads == 2 and speedup2 and not one_measured:
         md += [f"The {full}-disk run used 2 threads: {t_measured / 60:.1f} min. On one thread it would take "
                f"{t_full / 60:.1f} min (section 3's 2-thread speed-up, {speedup2:.2f}x).", ""]
-    if len(small) >= 2 and full_threads == 1:
+    if len(small) >= 2 and one_measured:
         pred, p = power_fit(small, [recs[n]["summary"]["wall_clock_seconds"] for n in small], full)
         md += [f"Wall time fitted as c·N^p on the runs of {', '.join(map(str, small))} disks: p = {p:.2f}, which "
                f"predicts {pred:.0f} s at N = {full}; measured: {t_full:.0f} s ({t_full / pred:.2f}x the fit).", ""]
@@ -607,12 +637,14 @@ def section_time(recs: dict, full: int, slowdown: float | None, cores: int, pape
     if sizes != [full]:
         md += [f"(The paper's runs have {', '.join(map(str, sizes))} disks, this bench's largest run {full}: "
                f"the projection is of the paper's number of runs at this size.)", ""]
-    md += ["Measured, not projected: the single full-size run above. Projected: the paper, which assumes every row "
+    md += [f"Measured, not projected: the full-size run{'s' if compare else ''} above. Projected: the paper, which assumes every row "
            "takes as long as this one (b = 0.05, mu = 0.36); rows with other b and mu settle in other times "
            "(the phases' steps above are this row's).", ""]
-    if speedup2:
-        alone2 = jobs * t_full / speedup2 / 3600
-        md += [f"Or one 2-thread job at a time: {jobs} x {t_full / speedup2 / 60:.1f} min = **{alone2:.1f} h**"
+    if speedup2 or 2 in threads_of:
+        # measured on a whole run when there is one on 2 threads, else section 3's speed-up
+        t_two = threads_of.get(2) or t_full / speedup2
+        alone2 = jobs * t_two / 3600
+        md += [f"Or one 2-thread job at a time: {jobs} x {t_two / 60:.1f} min = **{alone2:.1f} h**"
                + (" (faster: threads beat two jobs at once here)." if alone2 < total_h else
                   " (slower than two one-thread jobs at once).") , ""]
         rows.append(dict(section="paper", n=full, variant="hours_2threads_one_job", value=alone2))
@@ -711,6 +743,8 @@ def main(argv=None) -> int:
     version = native_version()
     # the real runs first (one at a time, nothing else of ours running): fixtures and section 5
     recs = {n: run_record(n, a.keep_runs, version, a.full_threads if n == a.full else 1) for n in a.sizes}
+    if a.compare_threads:
+        a.compare = run_record(a.full, a.keep_runs, version, a.compare_threads, f"-threads{a.compare_threads}")
     have_lammps = lammps_available()
     states = {n: make_states(n, recs[n], have_lammps, version)
               for n in sorted(set(a.throughput_sizes) | {a.sizes[0], a.full})}
@@ -814,7 +848,7 @@ def assemble(a, recs, tp, th, kr, skins, versions, load_start, have_lammps, sc=N
     rows += r
     speedup2 = (median_of(th["j1"], lambda r: r["wall"]) / median_of(th["j2"], lambda r: r["wall"])
                 if th and th.get("j1") and th.get("j2") else None)
-    m, r = section_time(recs, a.full, slowdown, a.cores, paper_rows(), speedup2)
+    m, r = section_time(recs, a.full, slowdown, a.cores, paper_rows(), speedup2, getattr(a, "compare", None))
     md += m
     rows += r
     m, r = section_faster(kr, skins, a.sizes[0])

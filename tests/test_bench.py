@@ -221,27 +221,30 @@ def fake_result(variant, n, steps, threads=1, factor=1.0):
                 peak_rss_kb=RSS[variant] * 1024 * (1.1 if threads == 2 else 1.0))
 
 
-def summary(n, wall):
+def summary(n, wall, threads=1):
     phases = {"deposition": dict(steps=300000, time=0.15, converged=True),
               "deposition_equilibrium": dict(steps=80000, time=0.04, converged=True),
               "compression": dict(steps=200000, time=0.1, converged=True),
               "compression_equilibrium": dict(steps=80000, time=0.04, converged=False)}
     return dict(engine="native", n=n, b=0.05, mu=0.36, seed=1, dt=5e-7, finished=True, engine_version="test",
                 phases=phases, steps=660000, simulated_time=0.33, wall_clock_seconds=wall,
-                seconds_in_engine=0.98 * wall, seconds_outside_engine=0.02 * wall)
+                seconds_in_engine=0.98 * wall, seconds_outside_engine=0.02 * wall, threads=threads)
 
 
-def run_bench(bench, tmp_path, monkeypatch, lammps=True):
+def run_bench(bench, tmp_path, monkeypatch, lammps=True, args=()):
     """main() on stand-ins. Runs at N = 1000 and 5000 take 100 s and 100*5**1.2 s (c*N**1.2);
-    the 20000-disk run 3600 s. Threads at 20000: two threads 1.5x one, each of two one-thread jobs
-    at once 0.8x a lone one (a slowdown of 1.25). The paper: 21 runs, 2 cores: 11 rounds of
-    3600 s * 1.25 = 4500 s: 13.75 h; 21 core-hours alone."""
-    walls = {1000: 100.0, 5000: 100.0 * 5 ** 1.2, 20000: 3600.0}
+    the 20000-disk run 3600 s on one thread, 2000 s on two (1.8x). Threads at 20000: two threads
+    1.5x one, each of two one-thread jobs at once 0.8x a lone one (a slowdown of 1.25). The
+    paper: 21 runs, 2 cores: 11 rounds of 3600 s * 1.25 = 4500 s: 13.75 h; 21 core-hours alone."""
+    walls = {(1000, 1): 100.0, (5000, 1): 100.0 * 5 ** 1.2, (20000, 1): 3600.0, (20000, 2): 2000.0}
     calls = []
     monkeypatch.setattr(bench, "native_version", lambda: "test")
-    monkeypatch.setattr(bench, "run_record", lambda n, keep, v, threads=1: dict(
-        summary=summary(n, walls[n]), folder=f"pack-n{n}", stale=False,
-        run=dict(load_start="0.10 0.1 0.1", load_end="0.20 0.1 0.1", maxrss_kb=70 * 1024)))
+
+    def run_record(n, keep, v, threads=1, tag=""):
+        calls.append(("run", n, threads, tag))
+        return dict(summary=summary(n, walls[n, threads], threads), folder=f"pack-n{n}{tag}", stale=False,
+                    run=dict(load_start="0.10 0.1 0.1", load_end="0.20 0.1 0.1", maxrss_kb=70 * 1024))
+    monkeypatch.setattr(bench, "run_record", run_record)
     monkeypatch.setattr(bench, "lammps_available", lambda: lammps)
     # a state stands for its size: measure() below reads n from it
     monkeypatch.setattr(bench, "make_states", lambda n, rec, lam, v: dict(
@@ -272,7 +275,7 @@ def run_bench(bench, tmp_path, monkeypatch, lammps=True):
     monkeypatch.setattr(os, "getloadavg", lambda: (0.1, 0.1, 0.1))
     out = tmp_path / "out"
     assert bench.main(["--sizes", "1000,5000,20000", "--throughput-sizes", "5000,20000", "--scaling-sizes", "none",
-                       "--out", str(out)]) == 0
+                       "--out", str(out), *args]) == 0
     return (out / "RESULTS.md").read_text(), pd.read_csv(out / "results.csv"), calls
 
 
@@ -312,6 +315,30 @@ def test_report_from_stand_in_measurements(bench, tmp_path, monkeypatch):
     # 6: the kr pass and the skins
     assert "1.50x faster" in md
     assert "YADE: collider Verlet distance" in md and "native: neighbour skin" in md
+
+
+def test_a_whole_run_on_both_thread_counts_measures_the_speed_up(bench, tmp_path, monkeypatch):
+    """--full-threads 2 --compare-threads 1: the full-size run on 2 threads (2000 s) and again on
+    one (3600 s): 1.80x on the whole run, and the paper projected from the measured one-thread run
+    (11 rounds of 3600 s * 1.25: 13.75 h) and from the measured 2-thread run (21 x 2000 s: 11.7 h)."""
+    md, res, calls = run_bench(bench, tmp_path, monkeypatch, args=("--full-threads", "2", "--compare-threads", "1"))
+    assert ("run", 20000, 2, "") in calls and ("run", 20000, 1, "-threads1") in calls
+    assert "| 20000 | 2 | test |" in md and "| 20000 | 1 | test |" in md
+    assert "**1.80x** measured on a whole run (section 3's settled packing: 1.50x)" in md
+    assert "the same steps in every phase" in md
+    assert "would take" not in md  # the one-thread time is measured, not projected
+    time = res[res.section == "time"].set_index("variant")
+    assert time.loc["threads2/threads1_whole_run", "value"] == pytest.approx(1.8)
+    paper = res[res.section == "paper"].set_index("variant")["value"]
+    assert paper["hours"] == pytest.approx(13.75, rel=1e-9)
+    assert paper["hours_2threads_one_job"] == pytest.approx(21 * 2000 / 3600, rel=1e-9)
+    assert "**11.7 h** (faster: threads beat two jobs at once here)" in md
+
+
+@pytest.mark.parametrize("args", [["--compare-threads", "0"], ["--full-threads", "2", "--compare-threads", "2"]])
+def test_compare_threads_must_be_another_count(bench, args):
+    with pytest.raises(SystemExit, match="--compare-threads"):
+        bench.parse_args(args)
 
 
 def test_variants_alternate_on_each_state(bench, tmp_path, monkeypatch):
