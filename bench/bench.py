@@ -598,8 +598,6 @@ def section_time(recs: dict, full: int, slowdown: float | None, cores: int, pape
     small = [n for n in sorted(recs) if n != full]
     t_measured = recs[full]["summary"]["wall_clock_seconds"]
     full_threads = recs[full]["summary"].get("threads", 1)
-    # the one-thread time of the full-size run: measured, or from section 3's thread speed-up
-    t_full = t_measured if full_threads == 1 or not speedup2 else t_measured * speedup2
     threads_of = {full_threads: t_measured}
     if compare:
         sc = compare["summary"]
@@ -615,7 +613,8 @@ def section_time(recs: dict, full: int, slowdown: float | None, cores: int, pape
         rows.append(dict(section="time", n=full, variant=f"threads{k_hi}/threads{k_lo}_whole_run", value=t_lo / t_hi))
         threads_of[threads_c] = t_c
     one_measured = 1 in threads_of
-    t_full = threads_of[1] if one_measured else t_full
+    # the one-thread time of the full-size run: measured, or from section 3's thread speed-up
+    t_full = threads_of[1] if one_measured else t_measured * (speedup2 or 1.0)
     if full_threads == 2 and speedup2 and not one_measured:
         md += [f"The {full}-disk run used 2 threads: {t_measured / 60:.1f} min. On one thread it would take "
                f"{t_full / 60:.1f} min (section 3's 2-thread speed-up, {speedup2:.2f}x).", ""]
