@@ -522,46 +522,65 @@ void Engine::pairs(std::size_t p0, std::size_t p1) {
 }
 
 #if ROLLPACK_X86
-// rows (a0, a1, a2, a3) of four doubles each into columns: c_k = (a0[k], a1[k], a2[k], a3[k])
-__attribute__((target("avx2"), always_inline)) static inline void transpose4(__m256d a0, __m256d a1, __m256d a2, __m256d a3,
-                                                                           __m256d& c0, __m256d& c1, __m256d& c2, __m256d& c3) {
-    const __m256d t0 = _mm256_unpacklo_pd(a0, a1), t1 = _mm256_unpackhi_pd(a0, a1);
-    const __m256d t2 = _mm256_unpacklo_pd(a2, a3), t3 = _mm256_unpackhi_pd(a2, a3);
-    c0 = _mm256_permute2f128_pd(t0, t2, 0x20);
-    c1 = _mm256_permute2f128_pd(t1, t3, 0x20);
-    c2 = _mm256_permute2f128_pd(t0, t2, 0x31);
-    c3 = _mm256_permute2f128_pd(t1, t3, 0x31);
+// Four records' fields in the lanes of AVX2 registers and back, built from 128-bit loads and
+// stores, inserts and unpacks only: no lane-crossing permute (vperm2f128 is eight micro-ops on
+// Zen 1, one 128-bit insert or extract is one or two). These move data and compute nothing.
+
+// (p_l[0]) and (p_l[1]) of four records p_0..p_3, lane l from p_l
+__attribute__((target("avx2"), always_inline)) static inline void load_pairs4(const double* p0, const double* p1,
+                                                                            const double* p2, const double* p3,
+                                                                            __m256d& lo, __m256d& hi) {
+    const __m256d u02 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(p0)), _mm_loadu_pd(p2), 1);
+    const __m256d u13 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(p1)), _mm_loadu_pd(p3), 1);
+    lo = _mm256_unpacklo_pd(u02, u13);
+    hi = _mm256_unpackhi_pd(u02, u13);
 }
 
-// the stepped fields of four bodies (each a 64-byte Body: x y vx vy | w r o0 o1), one per lane
+// the inverse: p_l[0] = lane l of lo, p_l[1] = lane l of hi
+__attribute__((target("avx2"), always_inline)) static inline void store_pairs4(__m256d lo, __m256d hi, double* p0,
+                                                                             double* p1, double* p2, double* p3) {
+    const __m256d t02 = _mm256_unpacklo_pd(lo, hi), t13 = _mm256_unpackhi_pd(lo, hi);
+    _mm_storeu_pd(p0, _mm256_castpd256_pd128(t02));
+    _mm_storeu_pd(p2, _mm256_extractf128_pd(t02, 1));
+    _mm_storeu_pd(p1, _mm256_castpd256_pd128(t13));
+    _mm_storeu_pd(p3, _mm256_extractf128_pd(t13, 1));
+}
+
+// the stepped fields of four bodies (each a 64-byte Body: x y vx vy w r o0 o1), one per lane
 struct Lanes4 {
     __m256d x, y, vx, vy, w, r, o0;
 };
 
 __attribute__((target("avx2"), always_inline)) static inline Lanes4 load_bodies(const double* bx, const int32_t* o) {
     Lanes4 L;
-    __m256d unused;
-    transpose4(_mm256_load_pd(bx + o[0]), _mm256_load_pd(bx + o[1]), _mm256_load_pd(bx + o[2]), _mm256_load_pd(bx + o[3]),
-               L.x, L.y, L.vx, L.vy);
-    transpose4(_mm256_load_pd(bx + o[0] + 4), _mm256_load_pd(bx + o[1] + 4), _mm256_load_pd(bx + o[2] + 4),
-               _mm256_load_pd(bx + o[3] + 4), L.w, L.r, L.o0, unused);
+    const double *b0 = bx + o[0], *b1 = bx + o[1], *b2 = bx + o[2], *b3 = bx + o[3];
+    __m256d o1;
+    load_pairs4(b0, b1, b2, b3, L.x, L.y);
+    load_pairs4(b0 + 2, b1 + 2, b2 + 2, b3 + 2, L.vx, L.vy);
+    load_pairs4(b0 + 4, b1 + 4, b2 + 4, b3 + 4, L.w, L.r);
+    load_pairs4(b0 + 6, b1 + 6, b2 + 6, b3 + 6, L.o0, o1);
     return L;
 }
 
-// the candidates of [p0, p1) that are not contacts and become ones in this step, ascending: the
+// the candidates of the idle list (none a contact) that become ones in this step, ascending: the
 // tests of compute_disk_pair and compute_wall_pair, on the same numbers
-void Engine::find_forming(std::size_t p0, std::size_t p1, std::vector<int32_t>& forming) const {
+void Engine::find_forming(const std::vector<int32_t>& idle, std::vector<int32_t>& forming) const {
     const int n = n_disks();
+    const std::size_t m = idle.size(), ahead = 16;  // the second body's line on its way
     forming.clear();
-    for (std::size_t p = p0; p < p1; ++p) {
-        if (flag_[p] & kReal) continue;
+    for (std::size_t x = 0; x < m; ++x) {
+        if (x + ahead < m) {
+            const int32_t j = key_[idle[x + ahead]].j;
+            if (j < n) _mm_prefetch(reinterpret_cast<const char*>(&body_[j]), _MM_HINT_T0);
+        }
+        const int32_t p = idle[x];
         const PairKey k = key_[p];
         const Body& b1 = body_[k.i];
         if (k.j < n) {
             const Body& b2 = body_[k.j];
-            if (!disks_apart(b2.x - b1.x, b2.y - b1.y, b1.r + b2.r)) forming.push_back(int32_t(p));
+            if (!disks_apart(b2.x - b1.x, b2.y - b1.y, b1.r + b2.r)) forming.push_back(p);
         } else if (!wall_apart(wall_distance(b1, walls_[k.j - n]), b1.r)) {
-            forming.push_back(int32_t(p));
+            forming.push_back(p);
         }
     }
 }
@@ -577,7 +596,7 @@ void Engine::find_forming(std::size_t p0, std::size_t p1, std::vector<int32_t>& 
 // ends in this step, a relative rotation that must be wrapped; a group of four with a wall pair
 // is all scalar.
 template <bool Routed>
-__attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::size_t p1, int t) {
+__attribute__((target("avx2"))) void Engine::pairs_avx2(int t) {
     const int n = n_disks();
     // the lanes: the real contacts (lanes_[t].live, ascending) and the candidates that become
     // contacts in this step (forming, ascending), merged in ascending index. A candidate that is neither
@@ -585,8 +604,11 @@ __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::siz
     std::vector<int32_t>& live = lanes_[t].live;
     std::vector<int32_t>& next = lanes_[t].next;
     std::vector<int32_t>& forming = lanes_[t].forming;
-    find_forming(p0, p1, forming);
+    std::vector<int32_t>& idle = lanes_[t].idle;
+    std::vector<int32_t>& ended = lanes_[t].ended;
+    find_forming(idle, forming);
     next.clear();
+    ended.clear();
     ContactForce f_scratch;
     ContactGeometry g_scratch;
     const double* bx = reinterpret_cast<const double*>(body_.data());  // a Body is 8 doubles: field f of body i is bx[8*i + f]
@@ -605,50 +627,57 @@ __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::siz
         return (b >= nf || (a < na && live[a] < forming[b])) ? live[a++] : forming[b++];
     };
     auto scalar = [&](int32_t q) {
+        const bool was_real = flag_[q] & kReal;
         one_pair<false, Routed>(std::size_t(q), f_scratch, g_scratch);
         if (flag_[q] & kReal) next.push_back(q);
+        else if (was_real) ended.push_back(q);
     };
+    const std::size_t ahead = 8;  // contacts: two groups ahead
     while (na + nf - a - b >= 4) {
+        // the live contacts two groups on: their bodies and states on their way into the cache
+        // while this group computes (the group is longer than the core's reorder window, so
+        // without this each group waits for its own loads)
+        if (a + ahead + 4 <= na) {
+            for (std::size_t l = a + ahead; l < a + ahead + 4; ++l) {
+                const int32_t q = live[l];
+                const PairKey k = key_[q];
+                _mm_prefetch(reinterpret_cast<const char*>(&body_[k.i]), _MM_HINT_T0);
+                _mm_prefetch(reinterpret_cast<const char*>(&body_[k.j]), _MM_HINT_T0);
+                _mm_prefetch(reinterpret_cast<const char*>(&state_[q]), _MM_HINT_T0);
+                _mm_prefetch(reinterpret_cast<const char*>(&state_[q]) + 72, _MM_HINT_T0);
+            }
+        }
         alignas(16) int32_t Q[4], I[4], J[4];
-        int real_m = 0, wall = 0;
+        int real_m = 0, wall_m = 0;
         for (int l = 0; l < 4; ++l) {
             Q[l] = take();
             const PairKey k = key_[Q[l]];
+            const bool wall = k.j >= n;
+            // a wall pair takes the scalar path in its turn; its lane computes the disk with
+            // itself (not a number, and never read)
             I[l] = k.i << 3;
-            J[l] = k.j << 3;
-            wall |= k.j >= n;
+            J[l] = (wall ? k.i : k.j) << 3;
+            wall_m |= int(wall) << l;
             real_m |= (flag_[Q[l]] & kReal) << l;
-        }
-        if (wall) {  // a wall pair: scalar
-            for (int l = 0; l < 4; ++l) scalar(Q[l]);
-            continue;
         }
         const Lanes4 B1 = load_bodies(bx, I), B2 = load_bodies(bx, J);
         const __m256d x1 = B1.x, x2 = B2.x, y1 = B1.y, y2 = B2.y, r1 = B1.r, r2 = B2.r;
         const __m256d dx = _mm256_sub_pd(x2, x1), dy = _mm256_sub_pd(y2, y1);
         const __m256d D = _mm256_add_pd(r1, r2);
         const __m256d d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-        // a pair that becomes a contact in this step takes the scalar path
+        // a pair that becomes a contact in this step takes the scalar path too
         const int forms_m = ~real_m & 15;
         // the four contact states (each 10 doubles: fsx fsy nox noy | q10w q10z q20w q20z | kn ks)
         const double* c0 = &state_[Q[0]].fsx;
         const double* c1 = &state_[Q[1]].fsx;
         const double* c2 = &state_[Q[2]].fsx;
         const double* c3 = &state_[Q[3]].fsx;
-        __m256d fsx0, fsy0, nox, noy, kn, ks, q10z, q20z;
-        transpose4(_mm256_loadu_pd(c0), _mm256_loadu_pd(c1), _mm256_loadu_pd(c2), _mm256_loadu_pd(c3),
-                   fsx0, fsy0, nox, noy);
-        {
-            const __m256d q0 = _mm256_loadu_pd(c0 + 4), q1 = _mm256_loadu_pd(c1 + 4);
-            const __m256d q2 = _mm256_loadu_pd(c2 + 4), q3 = _mm256_loadu_pd(c3 + 4);
-            const __m256d h01 = _mm256_unpackhi_pd(q0, q1), h23 = _mm256_unpackhi_pd(q2, q3);
-            q10z = _mm256_permute2f128_pd(h01, h23, 0x20);
-            q20z = _mm256_permute2f128_pd(h01, h23, 0x31);
-            const __m256d k02 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(c0 + 8)), _mm_loadu_pd(c2 + 8), 1);
-            const __m256d k13 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(c1 + 8)), _mm_loadu_pd(c3 + 8), 1);
-            kn = _mm256_unpacklo_pd(k02, k13);
-            ks = _mm256_unpackhi_pd(k02, k13);
-        }
+        __m256d fsx0, fsy0, nox, noy, kn, ks, q10z, q20z, unused;
+        load_pairs4(c0, c1, c2, c3, fsx0, fsy0);
+        load_pairs4(c0 + 2, c1 + 2, c2 + 2, c3 + 2, nox, noy);
+        load_pairs4(c0 + 4, c1 + 4, c2 + 4, c3 + 4, unused, q10z);
+        load_pairs4(c0 + 6, c1 + 6, c2 + 6, c3 + 6, unused, q20z);
+        load_pairs4(c0 + 8, c1 + 8, c2 + 8, c3 + 8, kn, ks);
         const __m256d L = _mm256_sqrt_pd(d2);
         const __m256d nx = _mm256_div_pd(dx, L), ny = _mm256_div_pd(dy, L);
         const __m256d pen = _mm256_sub_pd(D, L);
@@ -659,7 +688,7 @@ __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::siz
         const __m256d odd = _mm256_or_pd(_mm256_cmp_pd(_mm256_xor_pd(fn, signbit), zero, _CMP_GT_OQ),
                                          _mm256_or_pd(_mm256_cmp_pd(bending, pi, _CMP_GT_OQ),
                                                       _mm256_cmp_pd(bending, mpi, _CMP_LT_OQ)));
-        const int scalar_m = forms_m | (_mm256_movemask_pd(odd) & real_m);
+        const int scalar_m = forms_m | wall_m | (_mm256_movemask_pd(odd) & real_m);
         // geometry [3.2], [3.3]
         const __m256d s1 = _mm256_sub_pd(r1, _mm256_mul_pd(half, pen));
         const __m256d cpx = _mm256_add_pd(x1, _mm256_mul_pd(s1, nx)), cpy = _mm256_add_pd(y1, _mm256_mul_pd(s1, ny));
@@ -701,8 +730,11 @@ __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::siz
         const __m256d mz = _mm256_add_pd(zero, _mm256_mul_pd(kr, bending));
         _mm256_store_pd(FX, fx); _mm256_store_pd(FY, fy);
         _mm256_store_pd(T1, t1); _mm256_store_pd(T2, t2); _mm256_store_pd(MZ, mz);
-        __m256d row[4];  // (fsx, fsy, nox, noy) of each lane: the first 4 doubles of its ContactState
-        transpose4(fsx, fsy, nx, ny, row[0], row[1], row[2], row[3]);
+        // (fsx, fsy, nox, noy) of each lane, the first 4 doubles of its ContactState, written
+        // below for the lanes the vector pass keeps
+        alignas(32) double ROW[4][4];
+        store_pairs4(fsx, fsy, ROW[0], ROW[1], ROW[2], ROW[3]);
+        store_pairs4(nx, ny, ROW[0] + 2, ROW[1] + 2, ROW[2] + 2, ROW[3] + 2);
         for (int l = 0; l < 4; ++l) {
             const std::size_t q = std::size_t(Q[l]);
             const uint8_t route = Routed ? uint8_t(flag_[q] & (kGatherI | kGatherJ)) : uint8_t(0);
@@ -711,7 +743,7 @@ __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::siz
                 continue;
             }
             next.push_back(Q[l]);
-            _mm256_storeu_pd(&state_[q].fsx, row[l]);
+            std::memcpy(&state_[q].fsx, ROW[l], sizeof ROW[l]);
             if (route) force_[q] = ContactForce{FX[l], FY[l], T1[l], T2[l], MZ[l], true};
             if (!(route & kGatherI)) {
                 Load& Li = load_[I[l] >> 3];
@@ -727,6 +759,21 @@ __attribute__((target("avx2"))) void Engine::pairs_avx2(std::size_t p0, std::siz
     }
     while (a + b < na + nf) scalar(take());
     live.swap(next);
+    // the idle list for the next step: the candidates that stay idle (a forming one became a
+    // contact, or not) and the contacts that ended, in ascending index
+    if (!forming.empty() || !ended.empty()) {
+        std::vector<int32_t>& idle_next = lanes_[t].idle_next;
+        idle_next.clear();
+        std::size_t e = 0;
+        const std::size_t ne = ended.size();
+        for (const int32_t q : idle) {
+            if (flag_[q] & kReal) continue;
+            while (e < ne && ended[e] < q) idle_next.push_back(ended[e++]);
+            idle_next.push_back(q);
+        }
+        while (e < ne) idle_next.push_back(ended[e++]);
+        idle.swap(idle_next);
+    }
 }
 
 void Engine::make_live() {
@@ -737,10 +784,16 @@ void Engine::make_live() {
     for (int t = 0; t < T; ++t) {
         const std::size_t p0 = T == 1 ? 0 : seg_[t], p1 = T == 1 ? key_.size() : seg_[t + 1];
         std::vector<int32_t>& live = lanes_[t].live;
+        std::vector<int32_t>& idle = lanes_[t].idle;
         live.clear();
+        idle.clear();
         for (std::size_t p = p0; p < p1; ++p) {
-            if (flag_[p] & kReal) live.push_back(int32_t(p));
-            else force_[p].active = false;
+            if (flag_[p] & kReal) {
+                live.push_back(int32_t(p));
+            } else {
+                idle.push_back(int32_t(p));
+                force_[p].active = false;
+            }
         }
     }
     live_for_ = T;
@@ -863,8 +916,10 @@ __attribute__((target("avx2"))) double Engine::integrate_avx2(int lo, int hi) {
         }
         double* bp = &body_[k].x;
         __m256d x, y, vx, vy, w, r, o0, o1;
-        transpose4(_mm256_load_pd(bp), _mm256_load_pd(bp + 8), _mm256_load_pd(bp + 16), _mm256_load_pd(bp + 24), x, y, vx, vy);
-        transpose4(_mm256_load_pd(bp + 4), _mm256_load_pd(bp + 12), _mm256_load_pd(bp + 20), _mm256_load_pd(bp + 28), w, r, o0, o1);
+        load_pairs4(bp, bp + 8, bp + 16, bp + 24, x, y);
+        load_pairs4(bp + 2, bp + 10, bp + 18, bp + 26, vx, vy);
+        load_pairs4(bp + 4, bp + 12, bp + 20, bp + 28, w, r);
+        load_pairs4(bp + 6, bp + 14, bp + 22, bp + 30, o0, o1);
         const double* Lp = &load_[k].fx;  // a Load is 3 doubles: fx fy t
         const __m256d fx = _mm256_setr_pd(Lp[0], Lp[3], Lp[6], Lp[9]);
         const __m256d fy = _mm256_setr_pd(Lp[1], Lp[4], Lp[7], Lp[10]);
@@ -876,11 +931,10 @@ __attribute__((target("avx2"))) double Engine::integrate_avx2(int lo, int hi) {
         x = _mm256_add_pd(x, _mm256_mul_pd(vx, dt));
         y = _mm256_add_pd(y, _mm256_mul_pd(vy, dt));
         o0 = _mm256_add_pd(o0, _mm256_mul_pd(w, dt));
-        __m256d a0, a1, a2, a3;
-        transpose4(x, y, vx, vy, a0, a1, a2, a3);
-        _mm256_store_pd(bp, a0); _mm256_store_pd(bp + 8, a1); _mm256_store_pd(bp + 16, a2); _mm256_store_pd(bp + 24, a3);
-        transpose4(w, r, o0, o1, a0, a1, a2, a3);
-        _mm256_store_pd(bp + 4, a0); _mm256_store_pd(bp + 12, a1); _mm256_store_pd(bp + 20, a2); _mm256_store_pd(bp + 28, a3);
+        store_pairs4(x, y, bp, bp + 8, bp + 16, bp + 24);
+        store_pairs4(vx, vy, bp + 2, bp + 10, bp + 18, bp + 26);
+        store_pairs4(w, r, bp + 4, bp + 12, bp + 20, bp + 28);
+        store_pairs4(o0, o1, bp + 6, bp + 14, bp + 22, bp + 30);
         if (have_ref) {
             const __m256d dx = _mm256_sub_pd(x, _mm256_loadu_pd(&xref_[k])), dy = _mm256_sub_pd(y, _mm256_loadu_pd(&yref_[k]));
             d2max4 = _mm256_max_pd(d2max4, _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)));
@@ -940,22 +994,24 @@ void Engine::step(bool record) {
     const int n = n_disks();
     const std::size_t np = key_.size();
     double d2max = max_disp2_;
+    // the vector pass, or the scalar pass (which makes and ends contacts without the vector
+    // pass's lists, so they are listed again after it)
+    const bool vector = !record && vector_pass();
     if (threads_ == 1) {
         std::fill(load_.begin(), load_.end(), Load{});
         for (Wall& W : walls_) W.fx = W.fy = W.t = 0.0;
-        if (record || !vector_pass()) {
-            if (record) pairs<true, false>(0, np);
-            else pairs<false, false>(0, np);
-            live_for_ = 0;  // the scalar pass makes and ends contacts too
-        } else {
+        if (vector) {
             if (live_for_ != 1) make_live();
-            pairs_avx2<false>(0, np, 0);
+            pairs_avx2<false>(0);
+        } else if (record) {
+            pairs<true, false>(0, np);
+        } else {
+            pairs<false, false>(0, np);
         }
         d2max = std::max(d2max, integrate(0, n));
     } else {
         if (routed_for_ != threads_) route();
         const int T = threads_;
-        const bool vector = !record && vector_pass();
         if (vector && live_for_ != T) make_live();
         // one parallel region per step: the pair pass over the thread's own candidates, one
         // barrier, then the gather of the bodies routed to it and the integration of its disks
@@ -967,7 +1023,7 @@ void Engine::step(bool record) {
 #endif
             std::fill(load_.begin() + lo_[t], load_.begin() + lo_[t + 1], Load{});
             if (record) pairs<true, true>(seg_[t], seg_[t + 1]);
-            else if (vector) pairs_avx2<true>(seg_[t], seg_[t + 1], t);
+            else if (vector) pairs_avx2<true>(t);
             else pairs<false, true>(seg_[t], seg_[t + 1]);
 #pragma omp barrier
             gather(gdisk_[t], gdisk_[t + 1]);
@@ -975,7 +1031,7 @@ void Engine::step(bool record) {
             d2max = std::max(d2max, integrate(lo_[t], lo_[t + 1]));
         }
     }
-    if (threads_ > 1 && !(!record && vector_pass())) live_for_ = 0;
+    if (!vector) live_for_ = 0;
     max_disp2_ = d2max;
     for (Wall& W : walls_) W.pos = W.pos + (W.axis == 0 ? W.vx : W.vy) * dyn_.dt;
     for (const Servo& S : servos_) {

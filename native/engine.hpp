@@ -15,18 +15,22 @@
 //
 // Memory layout: the scalar pass reads, for every candidate, an 8-byte key and a flag byte; the
 // 80-byte contact state only for pairs that touch; and the two 64-byte bodies. The vector pass
-// (below) reads the states of the contacts only.
+// (below) reads the states of the contacts only, and the keys of the other candidates.
 //
 // Where the CPU has AVX2 (chosen at run time, so the build needs no -march), angle rotation's
 // steps that keep no geometry visit the real contacts four at a time in the four lanes of
-// 256-bit registers, and integrate four disks at a time (pairs_avx2, integrate_avx2). A scalar
-// scan first finds the few candidates that become contacts in the step; they are merged into
-// the contacts in ascending pair index, and a candidate that is neither adds nothing to any
-// body, so every body's sum keeps its order. Each lane does the scalar code's operations in its
-// order, without multiply-adds, and the forces are summed lane by lane in ascending pair index,
-// so the result is the scalar pass's to the bit (tests/test_native_simd.py); the rare pairs and
-// disks that are not the common case (a contact forming or ending, a wall, a blocked disk) take
-// the scalar code in their turn.
+// 256-bit registers, and integrate four disks at a time (pairs_avx2, integrate_avx2). Each
+// thread keeps two lists from step to step, its contacts and its other candidates (live and
+// idle, both ascending). A scalar scan of the idle list first finds the few candidates that
+// become contacts in the step; they are merged into the contacts in ascending pair index, and a
+// candidate that is neither adds nothing to any body, so every body's sum keeps its order. Each
+// lane does the scalar code's operations in its order, without multiply-adds, and the forces are
+// summed lane by lane in ascending pair index, so the result is the scalar pass's to the bit
+// (tests/test_native_simd.py); the rare pairs and disks that are not the common case (a contact
+// forming or ending, a wall pair, a blocked disk) take the scalar code in their turn. The pass
+// asks for the bodies and states of the contacts two groups ahead (a group of four is longer
+// than the core's reorder window, which would otherwise wait on each group's own loads), and
+// moves records into lanes with 128-bit loads, inserts and unpacks, not lane-crossing permutes.
 //
 // Bodies: disks have ids 0..n_disks-1 (added once), walls follow in the order they are added.
 // Units: SI. Angles of disks are held as unit quaternions (w, z) about the z axis.
@@ -246,12 +250,12 @@ private:
     void step(bool record);
     template <bool Record, bool Routed> void pairs(std::size_t p0, std::size_t p1);
 #if ROLLPACK_X86
-    template <bool Routed> void pairs_avx2(std::size_t p0, std::size_t p1, int t);
+    template <bool Routed> void pairs_avx2(int t);  //!< thread t's lists (lanes_[t])
     void make_live();
     double integrate_avx2(int lo, int hi);
     bool vector_pass() const { return simd_ && rotation_ == Rotation::Angle; }
 #else
-    template <bool Routed> void pairs_avx2(std::size_t, std::size_t, int) {}
+    template <bool Routed> void pairs_avx2(int) {}
     void make_live() {}
     bool vector_pass() const { return false; }
 #endif
@@ -259,7 +263,7 @@ private:
     inline void one_pair(std::size_t p, ContactForce& f_scratch, ContactGeometry& g_scratch);
     void gather(int g0, int g1);
     void rebuild();
-    void find_forming(std::size_t p0, std::size_t p1, std::vector<int32_t>& forming) const;
+    void find_forming(const std::vector<int32_t>& idle, std::vector<int32_t>& forming) const;
     void route();
     bool must_rebuild() const;
     inline bool compute_disk_pair(std::size_t p, ContactForce& f, ContactGeometry& g);
@@ -299,14 +303,15 @@ private:
     std::vector<int32_t> gather_body_, gather_id_, gather_start_;  //!< body -> gather index (-1: none), and back
     std::vector<int64_t> gather_list_;
 
-    // the vector pass (pairs_avx2): thread t's real contacts in ascending candidate index, as
-    // the last vector step left them; live_for_ is the thread count they were listed for (0:
-    // list again, after a rebuild, a routing or a step of the scalar pass)
+    // the vector pass (pairs_avx2): thread t's real contacts (live) and its other candidates
+    // (idle), each in ascending candidate index, as the last vector step left them; live_for_ is
+    // the thread count they were listed for (0: list again, after a rebuild, a routing or a step
+    // of the scalar pass)
     int live_for_ = 0;
     //! one thread's lists, on cache lines of their own: each push_back writes its vector's end,
     //! which another thread's lists must not share a line with
     struct alignas(64) LaneLists {
-        std::vector<int32_t> live, next, forming;
+        std::vector<int32_t> live, next, forming, idle, idle_next, ended;
     };
     std::vector<LaneLists> lanes_;
 };
