@@ -121,6 +121,28 @@ def positive_ints(text: str, what: str) -> list:
     return vals
 
 
+#: the one-minute load average above which the report says the machine was not quiet
+QUIET_LOAD = 0.5
+
+
+def wait_for_quiet(most: float, poll: float = 10.0, load=None, sleep=None) -> float:
+    """The one-minute load average once it has fallen to QUIET_LOAD, or after `most` seconds.
+
+    A sitting that starts right after other work would otherwise be reported "not quiet" for
+    that work's tail in the one-minute average, though nothing runs beside it (2026-12-22).
+    load, sleep: os.getloadavg and time.sleep, looked up at the call (tests stand in for them)."""
+    load, sleep = load or os.getloadavg, sleep or time.sleep
+    waited = 0.0
+    now = load()[0]
+    if now > QUIET_LOAD and most > 0:
+        print(f"bench: load average {now:.2f}; waiting up to {most:.0f} s for it to fall to {QUIET_LOAD}", flush=True)
+    while now > QUIET_LOAD and waited < most:
+        sleep(min(poll, most - waited))
+        waited += min(poll, most - waited)
+        now = load()[0]
+    return now
+
+
 def parse_args(argv) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description="rollpack's benchmarks (see the module's docstring)")
     ap.add_argument("--quick", action="store_true", help=f"sizes {QUICK_SIZES}, fewer steps, report in bench/work/quick/")
@@ -138,6 +160,9 @@ def parse_args(argv) -> argparse.Namespace:
     ap.add_argument("--compare-threads", type=int, default=None,
                     help="also make the largest real run on this many threads (its own folder), so section 5 "
                          "measures the thread speed-up on a whole run, not only on a settled state")
+    ap.add_argument("--quiet-wait", type=float, default=300.0,
+                    help="wait at most this many seconds [s] for the one-minute load average to fall to "
+                         f"{QUIET_LOAD} before the first measurement (0: do not wait)")
     ap.add_argument("--scaling-sizes", default=None,
                     help="comma-separated N of section 7, tiled from the smallest real run (default "
                          + ",".join(map(str, DEFAULT_SCALING)) + "; 'none' to skip)")
@@ -166,6 +191,8 @@ def parse_args(argv) -> argparse.Namespace:
                          f"their packings come from those runs")
     if a.reps < 1:
         raise BenchError("bench: --reps must be positive")
+    if not a.quiet_wait >= 0:
+        raise BenchError(f"bench: --quiet-wait must be >= 0 seconds, got {a.quiet_wait}")
     if a.cores < 1:
         raise BenchError("bench: --cores must be positive")
     a.full = a.sizes[-1]
@@ -739,8 +766,8 @@ def main(argv=None) -> int:
     a = parse_args(sys.argv[1:] if argv is None else argv)
     if not os.access(TIME, os.X_OK):
         raise BenchError(f"bench: {TIME} (GNU time, for peak RSS) is missing: apt-get install time (make bench does it)")
+    load_start = wait_for_quiet(a.quiet_wait)
     t_start = time.time()
-    load_start = os.getloadavg()[0]
     version = native_version()
     # the real runs first (one at a time, nothing else of ours running): fixtures and section 5
     recs = {n: run_record(n, a.keep_runs, version, a.full_threads if n == a.full else 1) for n in a.sizes}
@@ -826,7 +853,7 @@ def assemble(a, recs, tp, th, kr, skins, versions, load_start, have_lammps, sc=N
     md = ["# rollpack benchmarks", "", f"Machine: {machine(versions, load_start)}.", "",
           f"Command: `{cmd}`; every ratio is the median of {a.reps} alternated repetitions on the same state; "
           f"every process one thread unless said.", ""]
-    if load_start > 0.5:
+    if load_start > QUIET_LOAD:
         md += [f"**The machine was not quiet** (load average {load_start:.2f} at the start): the numbers below are "
                f"not measurements to quote.", ""]
     if not have_lammps:

@@ -71,11 +71,29 @@ def test_rate_is_per_core(bench):
                                          (["--sizes", "1000,x"], "integers"),
                                          (["--reps", "0"], "positive"),
                                          (["--cores", "0"], "positive"),
+                                         (["--quiet-wait", "-1"], "quiet-wait"),
                                          (["--sizes", "1000,5000", "--throughput-sizes", "2000"], "not among")])
 def test_bad_arguments_are_refused_before_any_run(bench, args, words):
     with pytest.raises(SystemExit) as e:
         bench.parse_args(args)
     assert words in str(e.value)
+
+
+def test_the_sitting_waits_for_the_load_to_fall_and_no_longer_than_asked(bench):
+    # stand-ins for the load average and the clock: no test waits on wall-clock time
+    def machine(loads):
+        seq, slept = iter(loads), []
+        return (lambda: (next(seq), 0.0, 0.0)), slept.append, slept
+    load, sleep, slept = machine([1.9, 1.2, 0.7, 0.3, 0.2])
+    assert bench.wait_for_quiet(300, poll=10, load=load, sleep=sleep) == 0.3  # starts once quiet
+    assert slept == [10, 10, 10]
+    load, sleep, slept = machine([2.0] * 10)
+    assert bench.wait_for_quiet(25, poll=10, load=load, sleep=sleep) == 2.0  # gives up: reported not quiet
+    assert slept == [10, 10, 5]
+    load, sleep, slept = machine([2.0])
+    assert bench.wait_for_quiet(0, load=load, sleep=sleep) == 2.0 and slept == []
+    load, sleep, slept = machine([0.1])
+    assert bench.wait_for_quiet(300, load=load, sleep=sleep) == 0.1 and slept == []  # quiet already
 
 
 def test_bad_arguments_exit_nonzero_from_the_command_line():
