@@ -137,8 +137,9 @@ def wait_for_quiet(most: float, poll: float = 10.0, load=None, sleep=None) -> fl
     if now > QUIET_LOAD and most > 0:
         print(f"bench: load average {now:.2f}; waiting up to {most:.0f} s for it to fall to {QUIET_LOAD}", flush=True)
     while now > QUIET_LOAD and waited < most:
-        sleep(min(poll, most - waited))
-        waited += min(poll, most - waited)
+        pause = min(poll, most - waited)
+        sleep(pause)
+        waited += pause
         now = load()[0]
     return now
 
