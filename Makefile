@@ -185,9 +185,9 @@ endef
 
 # benchmarks: ratios measured side by side (bench/RESULTS.md, bench/results.csv), on the native
 # engine, YADE and Debian's LAMMPS (the outside reference; GNU time measures peak RSS).
-# From an empty bench/work/ on a quiet 2-core Zen 1 VM about 95 min: real native runs of 1,000, 2,000
+# From an empty bench/work/ on a quiet 2-core Zen 1 VM about 90 min: real native runs of 1,000, 2,000
 # and 5,000 disks on one thread and of 19,186 disks on two and on one (dt = 5e-7 s; the last two about
-# 25 and 41 min), then about 19 min of measurements, tiled packings up to a million disks included; runs
+# 23 and 37 min), then about 19 min of measurements, tiled packings up to a million disks included; runs
 # in bench/work/ made by the current native build are reused. bench-quick: 200 and 500 disks, a few minutes, its report in
 # bench/work/quick/ (never bench/RESULTS.md).
 BENCH_DEBS := lammps time

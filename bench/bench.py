@@ -48,9 +48,9 @@ real runs (the real runs are native: no kr pass); the partial 19,186-disk YADE r
 study projected from it (the full-size run is now measured whole, on the native engine).
 
 Duration on a quiet 2-core machine (`make bench`'s command, native 1.0+9d7f3267917f, a Zen 1
-EPYC VM that runs the engine at about half a Zen 4's speed): 95 min from an empty bench/work/.
-The real runs take 76 s (1,000 disks), 127 s (2,000), 6.0 min (5,000), 25 min (19,186 disks on
-2 threads, --full-threads 2) and 41 min (the same on one, --compare-threads 1); then come about
+EPYC VM that runs the engine at about half a Zen 4's speed): 88 min from an empty bench/work/.
+The real runs take 64 s (1,000 disks), 120 s (2,000), 6.2 min (5,000), 23 min (19,186 disks on
+2 threads, --full-threads 2) and 37 min (the same on one, --compare-threads 1); then come about
 19 min of conversions and measurements. With the runs kept (same native build): the
 measurements only.
 """
