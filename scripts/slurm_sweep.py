@@ -105,7 +105,7 @@ def main(argv=None) -> int:
             break
         time.sleep(2)
     print(open(os.path.join(logs, "aggregate.log")).read())
-    return 0 if all(sw.finished(os.path.join(sweep, n)) for _, n, _ in todo + done) else 1
+    return 0 if all(sw.row_done(os.path.join(sweep, n), row, a.engine) for _, n, row in todo + done) else 1
 
 
 if __name__ == "__main__":

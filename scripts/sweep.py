@@ -43,7 +43,6 @@ Exit status: 0 all rows finished, 1 some row failed, 2 bad table, 128 + signal
 number when interrupted.
 """
 import argparse
-import json
 import os
 import shlex
 import signal
@@ -54,8 +53,9 @@ import time
 from rollpack import table as tables
 from rollpack.engines import ENGINES  # the names only: no engine is imported
 from rollpack.io import atomic_write
-from rollpack.params import DEFAULTS, METHODS
+from rollpack.params import DEFAULTS, METHODS, ParameterError, validate
 from rollpack.params import row_name as _row_name
+from rollpack.runfolder import differences, read_summary
 from rollpack.scenario import SCENARIOS  # the declarations only: nothing runs
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -124,12 +124,27 @@ def row_name(row: tables.Row, engine: str = None) -> str:
     return _row_name(row_values(row, engine))
 
 
-def finished(folder: str) -> bool:
+def finished(folder: str, asked: dict | None = None) -> bool:
+    """Whether `folder` holds a finished run, and (given `asked`, the parameters of the row that
+    runs there) one of these very parameters: a finished folder made with others is not this row's
+    result, so its row is run, and refuses (rollpack.runfolder), and is reported failed."""
+    diff = differences(read_summary(folder), asked or {})
+    return diff is not None and (asked is None or not diff)
+
+
+def row_parameters(row: tables.Row, engine: str = None) -> dict | None:
+    """The parameters the row runs with (validated; out is operational, so left out), or None
+    when they are not valid: then it is run, and its run says what is wrong."""
     try:
-        with open(os.path.join(folder, "summary.json")) as f:
-            return bool(json.load(f).get("finished"))
-    except (OSError, ValueError):
-        return False
+        return validate(row_values(row, engine))
+    except ParameterError:
+        return None
+
+
+def row_done(folder: str, row: tables.Row, engine: str = None) -> bool:
+    """The row has its finished run, made with its parameters, in `folder`."""
+    asked = row_parameters(row, engine)
+    return asked is not None and finished(folder, asked)
 
 
 def pending_table(t: tables.Table, sweep: str, engine: str = None, published: str = None) -> tuple:
@@ -141,7 +156,8 @@ def pending_table(t: tables.Table, sweep: str, engine: str = None, published: st
     todo, done = [], []
     for row in t.rows:
         name = row_name(row, engine)
-        is_done = finished(os.path.join(sweep, name)) or (published and finished(os.path.join(published, name)))
+        is_done = row_done(os.path.join(sweep, name), row, engine) or bool(
+            published and row_done(os.path.join(published, name), row, engine))
         (done if is_done else todo).append((row.line, name, row))
     names = [n for _, n, _ in todo + done]
     dup = {n for n in names if names.count(n) > 1}
@@ -249,12 +265,13 @@ def row_env() -> dict:
     return env
 
 
-def run_own(pending: str, todo: list, sweep: str, jobs: int, running: dict) -> None:
+def run_own(pending: str, todo: list, sweep: str, jobs: int, running: dict, engine: str = None) -> None:
     """Run the pending table's rows, `jobs` at a time, each a scripts/pack.py with
     YADE_BATCH=pending:line; `running` ({pid: (Popen, ...)}) is the caller's, so that an
     interrupt can stop what runs."""
     logs = os.path.join(sweep, "logs")
     queue = list(enumerate(todo))
+    rows = {name: row for _, name, row in todo}
     total, ended = len(todo), 0
     while queue or running:
         while queue and len(running) < max(1, jobs):
@@ -275,7 +292,7 @@ def run_own(pending: str, todo: list, sweep: str, jobs: int, running: dict) -> N
         p.returncode = os.waitstatus_to_exitcode(status)
         ended += 1
         took = time.monotonic() - t0
-        if finished(os.path.join(sweep, name)):
+        if row_done(os.path.join(sweep, name), rows[name], engine):
             print(f"sweep: [{ended}/{total}] row {name} finished in {took:.1f} s", flush=True)
         else:
             how = f"killed by signal {-p.returncode}" if p.returncode < 0 else f"exit {p.returncode}"
@@ -355,7 +372,7 @@ def main(argv=None) -> int:
                 if any(c.startswith("!") for c in t.header):
                     print("sweep: note: the table's '!' columns are yade-batch's; each row here runs on one thread "
                           "(--runner yade-batch acts on them)", flush=True)
-                run_own(path, todo, sweep, a.jobs, running)
+                run_own(path, todo, sweep, a.jobs, running, a.engine)
             else:
                 run_yade_batch(path, sweep, a.jobs, running)
         except Interrupted as e:
@@ -379,12 +396,12 @@ def main(argv=None) -> int:
     elif not a.report:
         print(f"sweep: {len(rows)} rows in {a.table} ({engine}): {len(done)} finished already, 0 to run -> {sweep}",
               flush=True)
-    failed = [(k, n) for k, n, _ in todo if not finished(os.path.join(sweep, n))]
+    failed = [(k, n) for k, n, row in todo if not row_done(os.path.join(sweep, n), row, a.engine)]
     for k, name in failed:
         log = os.path.join(logs, name + ".log")
         print(f"sweep: FAILED row at {a.table}:{k} ({name}): {last_error(log)}\n       log: {log}", flush=True)
     print(f"sweep: {len(rows) - len(failed)} of {len(rows)} rows finished", flush=True)
-    here = [n for _, n, _ in todo + done if finished(os.path.join(sweep, n))]
+    here = [n for _, n, row in todo + done if row_done(os.path.join(sweep, n), row, a.engine)]
     if not a.no_aggregate and here:
         subprocess.run([PY, "-m", "postproc", "aggregate", sweep], cwd=ROOT)
     return 1 if failed else 0

@@ -191,7 +191,7 @@ def test_the_layout_is_a_rough_base_across_the_whole_floor():
 
 def test_a_standin_run_tilts_as_declared_and_resumes_mid_tilt_to_the_straight_run(tmp_path, monkeypatch):
     from test_phases import crash_then_resume, same_exports
-    kw = dict(scenario="avalanche", tilt_rate=500.0, max_phase_time=0.1, layer_aspect=2.0)
+    kw = dict(scenario="avalanche", n=70, tilt_rate=500.0, max_phase_time=0.1, layer_aspect=2.0)
     s = straight(tmp_path / "straight", **kw)
     assert s["finished"] and s["scenario"] == "avalanche" and set(s["phases"]) == set(PHASES)
     h = pd.read_csv(tmp_path / "straight" / "history.csv")
@@ -272,7 +272,7 @@ def test_the_native_layer_killed_mid_tilt_resumes_byte_for_byte(native_layer):
 def test_a_tilted_run_is_bit_for_bit_the_same_on_native_and_yade(tmp_path, monkeypatch):
     from test_methods_engines import contacts, run_on, twin_options
     twin_options(monkeypatch)
-    kw = dict(scenario="avalanche", tilt_rate=400.0, max_phase_time=0.12, layer_aspect=2.0)
+    kw = dict(scenario="avalanche", n=70, tilt_rate=400.0, max_phase_time=0.12, layer_aspect=2.0)
     nat, yad = (run_on(e, tmp_path / e, **kw) for e in ("native", "yade"))
     for state in ("", "layer"):
         for f in ("particles.csv", "walls.csv"):

@@ -135,17 +135,17 @@ def test_no_shear_gives_nan_not_an_error():
 
 def test_a_standin_biaxial_runs_and_resumes_mid_shear_to_the_straight_run(tmp_path, monkeypatch):
     from test_phases import crash_then_resume, same_exports
-    s = straight(tmp_path / "straight", scenario="biaxial")
+    s = straight(tmp_path / "straight", scenario="biaxial", n=biaxial.SMALLEST.n)
     assert s["converged"] and set(s["phases"]) == {"deposition", "deposition_equilibrium", "consolidation", "shear"}
     h = pd.read_csv(tmp_path / "straight" / "history.csv")
     shear = h[h["phase"] == "shear"]
     assert shear["axial_strain"].iloc[-1] >= 0.3 and h.loc[h["phase"] != "shear", "axial_strain"].isna().all()
     crash_at = int((h["phase"] != "shear").sum()) + 20
-    state = crash_then_resume(tmp_path / "crashed", monkeypatch, crash_at, scenario="biaxial")
+    state = crash_then_resume(tmp_path / "crashed", monkeypatch, crash_at, scenario="biaxial", n=biaxial.SMALLEST.n)
     assert state["phase"] == "shear" and state["entered"]
     assert same_exports(tmp_path / "straight", tmp_path / "crashed", EXPORTS) == []
     # the sample is the packing study's own deposited state, so its strength and the study's K belong together
-    straight(tmp_path / "packing")
+    straight(tmp_path / "packing", n=biaxial.SMALLEST.n)
     files = ("deposited/particles.csv", "deposited/contacts.csv", "deposited/walls.csv")
     assert same_exports(tmp_path / "packing", tmp_path / "straight", files) == []
 

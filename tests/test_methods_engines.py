@@ -32,8 +32,8 @@ def twin_options(monkeypatch):
 
 
 def run_on(engine, out, **kw) -> str:
-    p = params.validate(dict(engine=engine, n=40, b=0.1, mu=0.36, seed=3, dt=1e-6, out=str(out),
-                             progress_interval=1e9, **kw))
+    p = params.validate({**dict(engine=engine, n=40, b=0.1, mu=0.36, seed=3, dt=1e-6, out=str(out),
+                                progress_interval=1e9), **kw})
     os.makedirs(out, exist_ok=True)
     assert protocol.main_run(p, str(out)) == 0
     return str(out)

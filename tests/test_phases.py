@@ -201,8 +201,9 @@ def test_run_py_and_pack_py_give_the_same_run(tmp_path):
     for sub in ("", "deposited"):
         sa, sb = read_summary(a / sub), read_summary(b / sub)
         assert sa["finished"] == (sub == "") and sa["scenario"] == "packing"
-        assert {k: v for k, v in sa.items() if k not in RUN_TO_RUN} == \
-            {k: v for k, v in sb.items() if k not in RUN_TO_RUN}
+        assert {k: v for k, v in sa.items() if k not in RUN_TO_RUN | {"parameters"}} == \
+            {k: v for k, v in sb.items() if k not in RUN_TO_RUN | {"parameters"}}
+        assert dict(sa["parameters"], out=None) == dict(sb["parameters"], out=None)
 
 
 # ------------------------------------------------------------------ a new experiment is a declaration
@@ -229,7 +230,7 @@ class CountSamples:
 
 PRESS_TIME = 0.1  # [s]: more than twice what the steady test alone lets the stand-in's press last
 
-SETTLE_PRESS = scenario.Scenario("settle_press", build=scenario.box_of_disks, phases=lambda p: (
+SETTLE_PRESS = scenario.Scenario("settle_press", build=scenario.box_of_disks, smallest=scenario.BOX_OF_30, phases=lambda p: (
     scenario.Phase("settle", on_entry=(scenario.DampGravity(True),), export="settled"),
     scenario.Phase("press", on_entry=(scenario.AddTopWall(), scenario.StartTopServo()),
                    control=(CountSamples(),), until=(scenario.SigmaVOnTarget(), PhaseLasts(PRESS_TIME))),
@@ -284,7 +285,7 @@ def test_the_declared_scenario_resumed_mid_phase_gives_the_straight_run(tmp_path
     assert a["press_samples"] == b["press_samples"]  # the control's count came through the checkpoint
 
 
-SETTLE_SHEAR = scenario.Scenario("settle_shear", build=scenario.box_of_disks, phases=lambda p: (
+SETTLE_SHEAR = scenario.Scenario("settle_shear", build=scenario.box_of_disks, smallest=scenario.BOX_OF_30, phases=lambda p: (
     scenario.Phase("settle", on_entry=(scenario.DampGravity(True),)),
     scenario.Phase("shear", until=(PhaseLasts(PRESS_TIME),), needs_steady=False),
 ))

@@ -163,8 +163,8 @@ def test_bad_parameters_are_refused_naming_them_before_anything_runs(tmp_path):
         params.validate(dict(scenario="repose", n=200, column_width=0.02, base_length=-0.5))
     with pytest.raises(params.ParameterError, match=r"column_width=0.002 .* narrower than two of the largest"):
         params.validate(dict(scenario="repose", n=200, column_width=0.002))
-    with pytest.raises(params.ParameterError, match=r"column_width=0.05 .* leaves the n=20 disks a column"):
-        params.validate(dict(scenario="repose", n=20, column_width=0.05))
+    with pytest.raises(params.ParameterError, match=r"column_width=0.05 .* leaves the n=30 disks a column"):
+        params.validate(dict(scenario="repose", n=30, column_width=0.05))
     for bad in ("column_width", "base_length"):
         with pytest.raises(params.ParameterError, match=rf"{bad}=0 must be nonzero"):
             params.validate({"scenario": "repose", bad: 0})

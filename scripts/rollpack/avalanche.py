@@ -62,7 +62,7 @@ import numpy as np
 from . import snapshot as snap
 from .params import ParameterError, mean_disk_area
 from .repose import BASE_GAP, COLUMN_NU, PLACEMENT_FILLING, base_row, disks_on_base
-from .scenario import DampGravity, Phase, Scenario, lifting_energy, register
+from .scenario import DampGravity, Phase, Scenario, Smallest, lifting_energy, register
 
 #: the steepest tilt [deg] the tilt phase must be able to reach within max_phase_time
 TILT_REACH_DEG = 45.0
@@ -77,6 +77,22 @@ def layer_geometry(p: dict) -> dict:
     area = p["n"] * mean_disk_area(p["d_min"], p["d_max"])
     height = math.sqrt(area / (COLUMN_NU * p["layer_aspect"]))
     return dict(height=height, width=p["layer_aspect"] * height)
+
+
+#: the fewest columns of d_max each SURFACE_WINDOW must hold for its mean top to be a point of the surface
+WINDOW_COLUMNS = 2
+
+
+def smallest_layer(p: dict) -> int:
+    """The fewest disks whose layer (layer_geometry: a box sqrt(layer_aspect*area/COLUMN_NU) wide) gives
+    each SURFACE_WINDOW WINDOW_COLUMNS columns of d_max."""
+    width = WINDOW_COLUMNS * p["d_max"] / (SURFACE_WINDOW[1] - SURFACE_WINDOW[0])
+    return math.ceil(width ** 2 * COLUMN_NU / (p["layer_aspect"] * mean_disk_area(p["d_min"], p["d_max"])))
+
+
+SMALLEST = Smallest(smallest_layer, f"the surface angle is the slope between two windows, each a quarter of the box "
+                                    f"wide, which must hold at least {WINDOW_COLUMNS} columns of the largest disk; "
+                                    f"fewer disks (at this layer_aspect, d_min and d_max) make a box too narrow")
 
 
 def check(p: dict) -> None:
@@ -250,5 +266,5 @@ def avalanche_phases(p: dict) -> tuple:
     return FILL, FILL_EQUILIBRIUM, TILT, AVALANCHE, AVALANCHE_EQUILIBRIUM
 
 
-AVALANCHE_SCENARIO = register(Scenario("avalanche", build=layer_of_disks, phases=avalanche_phases,
+AVALANCHE_SCENARIO = register(Scenario("avalanche", build=layer_of_disks, phases=avalanche_phases, smallest=SMALLEST,
                                        measure=layer_sample, summarize=layer_summary, check=check))

@@ -124,5 +124,9 @@ def biaxial_phases(p: dict) -> tuple:
     return tuple(prep) + (CONSOLIDATION, SHEAR)
 
 
-BIAXIAL = sc.register(sc.Scenario("biaxial", build=sc.box_of_disks, phases=biaxial_phases,
+#: the deposited sample is about 0.7*sqrt(n) mean diameters high and 1.5*sqrt(n) wide (packing's box)
+SMALLEST = sc.Smallest(100, "sin(phi) is the stress ratio of a sample sheared between walls, and 100 disks make a "
+                            "sample about 7 mean diameters high and 15 wide; in a smaller one a few grains and "
+                            "the walls carry the shear, not a granular assembly")
+BIAXIAL = sc.register(sc.Scenario("biaxial", build=sc.box_of_disks, phases=biaxial_phases, smallest=SMALLEST,
                                   measure=shear_sample, summarize=shear_summary))

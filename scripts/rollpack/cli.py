@@ -22,12 +22,12 @@ def main(argv: list[str]) -> int:
     from .model import CheckpointMismatch
     from .placement import PlacementError
     from .protocol import log, main_run
-    from .runfolder import LockedError
+    from .runfolder import LockedError, OtherParameters
     log(f"parameters from {source}: scenario={p['scenario']} method={p['method']} engine={p['engine']} "
         f"b={p['b']} mu={p['mu']} n={p['n']} seed={p['seed']} dt={p['dt']} -> {out}")
     try:
         check_available(p["engine"])
         return main_run(p, out)
-    except (LockedError, PlacementError, CheckpointMismatch, EngineUnavailable) as e:
+    except (LockedError, OtherParameters, PlacementError, CheckpointMismatch, EngineUnavailable) as e:
         print(f"rollpack: error: {e}", file=sys.stderr, flush=True)
         return 2

@@ -89,6 +89,9 @@ SCENARIO_PARAMS = {"packing": ("method",),
                    "avalanche": ("tilt_rate", "layer_aspect", "avalanche_drop")}
 #: the largest inertial number a biaxial shear may start with: quasi-static below it
 INERTIAL_NUMBER_MAX = 1.0e-3
+#: parameters that may differ between a run and a rerun or resumption in its folder: where the run is
+#: written and how often it reports, and threads (a fixed thread count gives the same result whatever it is)
+OPERATIONAL = {"out", "checkpoint_interval", "progress_interval", "threads"}
 
 
 class ParameterError(ValueError):
@@ -221,6 +224,10 @@ def validate(given: dict) -> dict:
     for name, ok, why in RULES:
         if not ok(p):
             raise ParameterError(f"parameter {name}={p[name]!r} {why}")
+    smallest = SCENARIOS[p["scenario"]].smallest
+    if p["n"] < smallest.bound(p):
+        raise ParameterError(f"parameter n={p['n']} is below the smallest run scenario={p['scenario']} can measure, "
+                             f"n >= {smallest.bound(p)}: {smallest.why}")
     unread = [k for sc, keys in SCENARIO_PARAMS.items() if sc != p["scenario"] for k in keys
               if k not in SCENARIO_PARAMS.get(p["scenario"], ()) and p[k] != DEFAULTS[k]]
     if unread:
@@ -272,6 +279,21 @@ def check_box(p: dict) -> None:
         raise ParameterError(f"the box ({width:.4g} x {height:.4g} m) cannot take n={p['n']} disks of "
                              f"diameter {p['d_min']}-{p['d_max']} m by random placement "
                              f"(filling {area / (width * height):.0%} > 50 %): reduce d_max or n")
+
+
+def differing(recorded: dict, asked: dict) -> list[tuple[str, object, object]]:
+    """The parameters on which a run recorded with `recorded` and one asked for with `asked` differ,
+    as (name, recorded value, asked value) in name order. Operational parameters (OPERATIONAL) may
+    differ; a parameter missing from `recorded` was added after that run, which ran it as its
+    default does."""
+    return [(k, recorded.get(k, DEFAULTS.get(k)), asked.get(k, DEFAULTS.get(k)))
+            for k in sorted(set(recorded) | set(asked))
+            if k not in OPERATIONAL and recorded.get(k, DEFAULTS.get(k)) != asked.get(k, DEFAULTS.get(k))]
+
+
+def describe_differences(diff: list[tuple[str, object, object]]) -> str:
+    """`differing`'s list as text: ``mu=0.36 (asked 0.7), seed=1 (asked 2)``."""
+    return ", ".join(f"{k}={was!r} (asked {now!r})" for k, was, now in diff)
 
 
 def check_output_folder(out: str) -> str:

@@ -29,14 +29,10 @@ from . import scenario as scenarios
 from . import snapshot as snap
 from .faults import maybe_die
 from .model import CheckpointMismatch, ContactModel, Dynamics
-from .params import DEFAULTS, box_size
+from .params import DEFAULTS, box_size, describe_differences, differing
 from . import runfolder
 from .runfolder import RunFolder, provenance
 from .steady import SteadyState
-
-#: parameters that may change between a run and its resumption
-#: (threads too: a fixed thread count gives the same result whatever the count)
-OPERATIONAL = {"out", "checkpoint_interval", "progress_interval", "threads"}
 
 #: the phase names of the default study (packing, equilibrium=whole_force), for readers of its runs
 PHASES = tuple(ph.name for ph in scenarios.PACKING.phases(DEFAULTS))
@@ -229,6 +225,7 @@ class Protocol:
         done = [ph for ph in self.phases() if ph in phases]
         s = dict(p)
         s.update(self.scenario.summarize(self, m, snapshot))
+        s["parameters"] = dict(p)  # the run's own, apart: a measure may take a parameter's name (sigma_v)
         s.update(phases={ph: phases[ph] for ph in done},
                  converged=all(phases[ph]["converged"] for ph in done),
                  steps=self.engine.iter, simulated_time=self.engine.time,
@@ -268,6 +265,7 @@ class Protocol:
 
 def main_run(p: dict, out: str) -> int:
     folder = RunFolder(out)
+    folder.refuse_other_parameters(p)  # before the lock, which writes in the folder
     folder.lock()
     if folder.is_finished():
         log(f"{out} already holds a finished run; nothing to do (delete summary.json to run it again)")
@@ -276,13 +274,11 @@ def main_run(p: dict, out: str) -> int:
     ck = folder.load_checkpoint()
     if ck is not None:
         state, scene = ck
-        recorded = state.get("params") or {}
-        # a parameter added after the checkpoint was written ran as its default does
-        diff = sorted(k for k in set(recorded) | set(p)
-                      if k not in OPERATIONAL and recorded.get(k, DEFAULTS.get(k)) != p.get(k))
+        diff = differing(state.get("params") or {}, p)
         if diff:
-            log(f"error: {out} holds a run with other parameters ({', '.join(diff)}); use another folder")
-            return 2
+            raise runfolder.OtherParameters(f"{out} holds an unfinished run with other parameters: "
+                                            f"{describe_differences(diff)}; use another folder (or delete this "
+                                            f"one to start again)")
         proto.resume(state, scene)
     else:
         proto.place()

@@ -59,7 +59,7 @@ from . import engines
 from . import snapshot as snap
 from .params import ParameterError, mean_disk_area
 from .placement import number_by_column, place_disks
-from .scenario import DampGravity, Phase, RemoveWall, Scenario, lifting_energy, register
+from .scenario import DampGravity, Phase, RemoveWall, Scenario, Smallest, lifting_energy, register
 
 #: volume fraction assumed for the settled column when sizing it (the study's deposits: 0.77 to 0.84)
 COLUMN_NU = 0.8
@@ -284,5 +284,8 @@ def repose_phases(p: dict) -> tuple:
     return FILL, FILL_EQUILIBRIUM, COLLAPSE, COLLAPSE_EQUILIBRIUM
 
 
-REPOSE = register(Scenario("repose", build=heap_of_disks, phases=repose_phases, measure=heap_sample,
+#: a heap of 30 disks at 20 deg stands about 3 mean diameters high
+SMALLEST = Smallest(30, "the angle is a line fit to the heap's free surface, and 30 disks make a heap about 3 "
+                        "mean diameters high, the fewest whose slope spans more than one grain")
+REPOSE = register(Scenario("repose", build=heap_of_disks, phases=repose_phases, measure=heap_sample, smallest=SMALLEST,
                            summarize=heap_summary, check=check))

@@ -8,7 +8,9 @@
   the engine that wrote the scene), written in that order, each atomically;
   state.json names the scene it goes with, so a crash between the two writes
   leaves the previous, consistent pair in force.
-* ``summary.json`` is written last of all: its ``finished`` key marks a run done.
+* ``summary.json`` is written last of all: its ``finished`` key marks a run done, and its
+  ``parameters`` key holds the parameters the run was made with, so a finished folder asked to
+  run other parameters refuses (differences) instead of answering for them.
 """
 from __future__ import annotations
 
@@ -21,12 +23,52 @@ import subprocess
 import sys
 
 from .export import write_json
+from .params import DEFAULTS, describe_differences, differing
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
+#: parameter names that a summary.json from before summaries kept ``parameters`` uses for a measure:
+#: box_summary's sigma_v is the stress measured on the top wall, not the parameter (the target)
+MEASURED_IN_OLD_SUMMARIES = ("sigma_v",)
+
+
+def recorded_parameters(summary: dict) -> dict:
+    """The parameters the run of `summary` (its summary.json) was made with: its ``parameters``
+    key; an older summary has them only at its top level, beside its measures, where the names of
+    MEASURED_IN_OLD_SUMMARIES hold measures, so those count as unknown there (not compared)."""
+    if isinstance(summary.get("parameters"), dict):
+        return dict(summary["parameters"])
+    return {k: v for k, v in summary.items() if k in DEFAULTS and k not in MEASURED_IN_OLD_SUMMARIES}
+
+
+def differences(summary: dict | None, asked: dict) -> list | None:
+    """None when `summary` is not that of a finished run; else the parameters (params.differing)
+    on which its run and one asked for with `asked` differ ([] when it is the same run). A
+    parameter an old summary cannot tell (MEASURED_IN_OLD_SUMMARIES) is taken as asked."""
+    if not (summary and summary.get("finished")):
+        return None
+    recorded = recorded_parameters(summary)
+    if "parameters" not in summary:
+        recorded.update({k: asked[k] for k in MEASURED_IN_OLD_SUMMARIES if k in asked})
+    return differing(recorded, asked)
+
+
+def read_summary(path: str) -> dict | None:
+    """The summary.json in folder `path`, or None when there is none or it cannot be read."""
+    try:
+        with open(os.path.join(path, "summary.json")) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
+
+
 class LockedError(RuntimeError):
     """Another live run holds the folder."""
+
+
+class OtherParameters(ValueError):
+    """The folder holds a run (finished or not) made with other parameters than those asked for."""
 
 
 class RunFolder:
@@ -59,11 +101,17 @@ class RunFolder:
     # -- state ------------------------------------------------------------------
 
     def summary(self) -> dict | None:
-        try:
-            with open(os.path.join(self.path, "summary.json")) as f:
-                return json.load(f)
-        except (OSError, ValueError):
-            return None
+        return read_summary(self.path)
+
+    def refuse_other_parameters(self, asked: dict) -> None:
+        """Raise OtherParameters, naming each parameter that differs with both values, when the folder
+        holds a finished run made with parameters other than `asked` (differences). Only reads: call it
+        before lock(), so that a refused run leaves every file of the folder as it was."""
+        diff = differences(self.summary(), asked)
+        if diff:
+            raise OtherParameters(f"{self.path} holds a finished run with other parameters: "
+                                  f"{describe_differences(diff)}; nothing was run and its files are unchanged: "
+                                  f"use another folder, or delete this one to run it again")
 
     def is_finished(self) -> bool:
         s = self.summary()

@@ -310,10 +310,22 @@ def box_of_disks(run):
 
 
 @dataclass(frozen=True)
+class Smallest:
+    """The smallest run a scenario can measure: `n` disks (a number, or params -> number where the
+    geometry the parameters ask for sets it), and `why` fewer measure nothing."""
+    n: int | Callable
+    why: str
+
+    def bound(self, p: dict) -> int:
+        return int(self.n(p) if callable(self.n) else self.n)
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     build: Callable        # run -> started engine
     phases: Callable       # params -> tuple of Phase, in order (names unique)
+    smallest: Smallest     # the fewest disks whose run measures anything; params.validate refuses fewer
     measure: Callable = box_sample     # (run, snapshot) -> history sample (export.HISTORY_COLUMNS)
     summarize: Callable = box_summary  # (run, sample, snapshot) -> the measured summary keys
     # params -> None, raising params.ParameterError for what only its build knows is bad, before anything
@@ -351,7 +363,10 @@ def packing_phases(p: dict) -> tuple:
             COMPRESSION, COMPRESSION_EQUILIBRIUM)
 
 
-PACKING = Scenario("packing", build=box_of_disks, phases=packing_phases)
+#: the box of box_size is about 1.5*sqrt(n) mean diameters wide and deposits about 0.7*sqrt(n) deep
+BOX_OF_30 = Smallest(30, "nu, Z and K are averages over the packing, and 30 disks deposit a bed about 8 mean "
+                         "diameters wide and 4 deep, nearly half of it against a wall; fewer are mostly wall")
+PACKING = Scenario("packing", build=box_of_disks, phases=packing_phases, smallest=BOX_OF_30)
 
 #: every scenario a run may name (parameter ``scenario``); register() adds one
 SCENARIOS = {PACKING.name: PACKING}
