@@ -3,7 +3,8 @@
 
     /usr/bin/python3 bench/agreement.py [--protocol runs/validation] [--out docs/validation.md]
 
-1. Step by step, on the 40-disk collapsing heap of tests/test_engines_agree.py: the native
+1. Step by step, on the 40-disk collapsing heap of bench/engine_heap.py (the heap of
+   tests/test_engines_agree.py): the native
    engine (quaternion rotation) against YADE in sorted order over 200,000 steps (the largest
    difference of any body quantity, expected 0: bit for bit); then, from one frozen
    mid-collapse state reached bit for bit, YADE in its own storage order and the native engine
@@ -18,7 +19,7 @@ import os
 import subprocess
 import sys
 
-import repo_path  # noqa: F401  (bench/repo_path.py: makes rollpack and the tests' heap importable)
+import repo_path  # noqa: F401  (bench/repo_path.py: makes rollpack importable)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -26,7 +27,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-import test_engines_agree as t  # noqa: E402  (the heap and the comparisons of the tests)
+import engine_heap as t  # noqa: E402  (the heap and the comparisons the tests hold)
 from rollpack.engines.native import module, read_checkpoint  # noqa: E402
 from rollpack.export import atomic_write_text  # noqa: E402
 from rollpack.model import ContactModel, Dynamics  # noqa: E402

@@ -8,43 +8,14 @@ bit through contact creation, sliding, rolling and breakage. With YADE's default
 storage order the sums differ in their last bits; from the same frozen mid-collapse
 state they must still agree to 1e-9 relative after 1, 10 and 1000 steps. (Over a
 whole collapse those last bits grow, as in any chaotic granular flow: bench/ reports
-how far.)
+how far.) The heap is built in bench/engine_heap.py, which bench/agreement.py measures too.
 """
 import numpy as np
 import pytest
 
+from engine_heap import KEYS, heap, rel_diff, state, unsorted_from_a_frozen_state  # noqa: F401  (bench/engine_heap.py)
 from rollpack import engines
 from rollpack.model import ContactModel, Dynamics
-from rollpack.placement import place_disks
-
-WIDTH, HEIGHT = 0.009, 0.0085
-KEYS = ("x", "y", "vx", "vy", "omega", "angle", "fx", "fy", "torque")
-
-
-def heap(name, damp_gravity=False, **opts):
-    if name == "native":
-        opts.setdefault("native_rotation", "quaternion")  # YADE's arithmetic: bit for bit
-    x, y, r = place_disks(40, WIDTH, HEIGHT, 0.474e-3, 1.423e-3, seed=5)
-    e = engines.create(name, ContactModel.study(b=0.1, mu=0.36),
-                       Dynamics(dt=1e-6, gravity=9.81, damping=0.2, damp_gravity=damp_gravity), **opts)
-    e.add_disks(x, y, r)
-    for wall, pos in (("bottom", 0.0), ("left", 0.0), ("right", WIDTH)):
-        e.add_wall(wall, pos)
-    e.start()
-    return e
-
-
-def state(e):
-    s = e.snapshot()
-    return {k: np.asarray(s.bodies[k]) for k in KEYS}, s
-
-
-def rel_diff(a, b):
-    out = {}
-    for k in KEYS:
-        scale = max(np.max(np.abs(a[k])), np.max(np.abs(b[k])), 1e-300)
-        out[k] = float(np.max(np.abs(a[k] - b[k]))) / scale
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -76,20 +47,6 @@ def test_native_matches_yade_bit_for_bit_through_a_collapse(twins):
     # the comparison covered a real collapse: many contacts, rolling moments at work
     assert contacts_seen > 40
     assert np.max(np.abs(sa.contacts["mr"])) > 0
-
-
-def unsorted_from_a_frozen_state(steps=60000):
-    """Both engines at the same mid-collapse state (reached bit for bit, YADE in sorted
-    order: contacts with shear springs and rolling references), then YADE switched to its
-    own storage order, which sums each body's forces in another order."""
-    nat, yad = heap("native"), heap("yade", sorted_loop=True)
-    nat.run(steps)
-    yad.run(steps)
-    a, s = state(nat)
-    assert all(np.array_equal(a[k], state(yad)[0][k]) for k in KEYS)
-    loop = next(e for e in yad.O.engines if type(e).__name__ == "InteractionLoop")
-    loop.loopOnSortedInteractions = False
-    return nat, yad, s
 
 
 def test_default_yade_order_agrees_to_1e9_from_a_frozen_mid_collapse_state():
