@@ -164,14 +164,14 @@ choices: setup $(YADE_SETUP)
 	$(PY) -m postproc choices docs/choices docs/choices $(if $(wildcard docs/seeds/summary.csv),docs/seeds)
 
 # the frictionless limit (mu = 0, b = 0): 2,000 disks, seed 7, its energies at every history sample
-# (bench/energy_budget.py --samples-only, about 10 min), and 300 disks with every force's work
+# (scripts/energy_budget.py --samples-only, about 10 min), and 300 disks with every force's work
 # booked step by step (about 2 min, a Python call per step; an interrupted budget run starts
 # again); their small outputs (summaries, analyses, the budgets and their figures) in
 # docs/frictionless/ and docs/frictionless/books-300/
 FRICTIONLESS := runs/frictionless
 frictionless: setup $(YADE_SETUP)
-	$(PY) bench/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=2000 seed=7 dt=1e-6 out=$(FRICTIONLESS)/n2000 --samples-only
-	$(PY) bench/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=300 seed=7 dt=1e-6 out=$(FRICTIONLESS)/books-300
+	$(PY) scripts/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=2000 seed=7 dt=1e-6 out=$(FRICTIONLESS)/n2000 --samples-only
+	$(PY) scripts/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=300 seed=7 dt=1e-6 out=$(FRICTIONLESS)/books-300
 	$(call publish_budget,$(FRICTIONLESS)/n2000,docs/frictionless)
 	$(call publish_budget,$(FRICTIONLESS)/books-300,docs/frictionless/books-300)
 

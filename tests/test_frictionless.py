@@ -9,9 +9,9 @@ books that show where a frictionless pile's kinetic energy comes from.
 * Energy: local damping and the contacts can only take energy out of the disks (friction
   takes more; without friction the springs give back what they store, up to the leapfrog's
   error), so total energy falls; and the leapfrog's kinetic energy changes by exactly the
-  works of the forces the engine reports, on both engines (bench/energy_budget.py).
+  works of the forces the engine reports, on both engines (rollpack.budget, run by
+  scripts/energy_budget.py).
 """
-import importlib.util
 import json
 import os
 import subprocess
@@ -20,18 +20,11 @@ import numpy as np
 import pytest
 
 import runs
-from rollpack import engines
+from rollpack import budget, engines
 from rollpack.model import ContactModel, Dynamics
 from rollpack.placement import place_disks
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def budget_module():
-    spec = importlib.util.spec_from_file_location("energy_budget", os.path.join(ROOT, "bench", "energy_budget.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +90,6 @@ def _heap(engine, mu):
 def _books(engine, mu):
     """A 40-disk heap collapsing: 3,000 steps with damping sparing gravity, then 3,000 with
     the whole force damped, every force's work booked step by step."""
-    eb = budget_module()
     e = _heap(engine, mu)
     e.run(20000)
 
@@ -107,7 +99,7 @@ def _books(engine, mu):
         return ke, e.elastic_energy(), float(np.sum(b["mass"] * 9.81 * b["y"]))
 
     ke0, el0, pe0 = energies()
-    books = eb.BudgetEngine(e, 9.81, 1e-6)
+    books = budget.BudgetEngine(e, 9.81, 1e-6)
     books.run(3000)
     books.set_damp_gravity(True)
     books.run(3000)

@@ -1,7 +1,6 @@
-#!/usr/bin/python3
 """The energy budget of a packing run, phase by phase: where its kinetic energy comes from.
 
-    /usr/bin/python3 bench/energy_budget.py b=0 mu=0 n=500 seed=7 dt=1e-6 out=runs/budget [--samples-only]
+    /usr/bin/python3 scripts/energy_budget.py b=0 mu=0 n=500 seed=7 dt=1e-6 out=runs/budget [--samples-only]
 
 Runs the packing protocol itself (rollpack.protocol: the same phases, steady tests and
 exports, any engine) with its engine wrapped so that every step is taken on its own, and
@@ -34,21 +33,13 @@ from __future__ import annotations
 
 import os
 import shutil
-import sys
 
-import repo_path  # noqa: F401  (bench/repo_path.py: makes rollpack importable)
+import numpy as np
+import pandas as pd
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from rollpack import engines, protocol  # noqa: E402
-from rollpack import snapshot as snap  # noqa: E402
-from rollpack.params import parse_words, validate, check_output_folder  # noqa: E402
-from rollpack.runfolder import RunFolder  # noqa: E402
+from rollpack import protocol
+from rollpack.params import parse_words, validate, check_output_folder
+from rollpack.runfolder import RunFolder
 
 CLASSES = ("top", "side_wall", "rattler", "bulk")
 
@@ -254,7 +245,3 @@ def main(argv) -> int:
                           for k in CLASSES))
     print(f"bookkeeping error (kinetic change - works): largest {df.bookkeeping_error.abs().max():.2e} J")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
