@@ -106,6 +106,26 @@ _ROTATIONS = {"bodies": ("qz", "theta", "omega", "torque"),
               "contacts": ("theta_r", "moment", "t1", "t2", "q10z", "q20z")}
 
 
+def _tile_source(path_in: str, meta: dict, st: dict) -> tuple:
+    """(disks, wall ids by name, wall positions by name) of a checkpoint to tile."""
+    n = len(st["bodies"]["x"])
+    ids = {name: int(v) for name, v in meta["walls"].items()}
+    pos = {name: float(st["walls"]["position"][wid - n]) for name, wid in ids.items()}
+    if not {"bottom", "left", "right", "top"} <= set(pos):
+        raise ValueError(f"{path_in}: tiling needs the four walls, found {sorted(pos)}")
+    return n, ids, pos
+
+
+def tiled_count(path_in: str, n_min: int) -> int:
+    """The disks tile_checkpoint(path_in, n_min, ...) would write, without writing them: whole
+    copies only, so sizes asked below the next copy's worth all give the same packing."""
+    from rollpack.engines.native import read_checkpoint
+    meta, st = read_checkpoint(path_in)
+    n, _, pos = _tile_source(path_in, meta, st)
+    cols, rows = tile_layout(n, n_min, pos["right"] - pos["left"], pos["top"] - pos["bottom"])
+    return cols * rows * n
+
+
 def tile_checkpoint(path_in: str, n_min: int, path_out: str) -> int:
     """A native checkpoint of copies of a settled one, for throughput against N (section 7).
 
@@ -121,11 +141,7 @@ def tile_checkpoint(path_in: str, n_min: int, path_out: str) -> int:
     from rollpack.engines.native import read_checkpoint
     meta, st = read_checkpoint(path_in)
     b, w, c = st["bodies"], st["walls"], st["contacts"]
-    n = len(b["x"])
-    ids = {name: int(v) for name, v in meta["walls"].items()}
-    pos = {name: float(w["position"][wid - n]) for name, wid in ids.items()}
-    if not {"bottom", "left", "right", "top"} <= set(pos):
-        raise ValueError(f"{path_in}: tiling needs the four walls, found {sorted(pos)}")
+    n, ids, pos = _tile_source(path_in, meta, st)
     x0, y0 = pos["left"], pos["bottom"]
     width, height = pos["right"] - x0, pos["top"] - y0
     cols, rows = tile_layout(n, n_min, width, height)

@@ -29,12 +29,19 @@ def convert(bench):
     return sys.modules["convert"]
 
 
+# the bench's parts, the very modules bench.py imports (bench/ is on the test path, pytest.ini)
+import fixtures  # noqa: E402
+import plan  # noqa: E402
+import sections  # noqa: E402
+import timing  # noqa: E402
+
+
 # ------------------------------------------------------------------ arithmetic
 
 @pytest.mark.parametrize("p", [0.25, 1.2, 1.0, -0.5])
 def test_power_fit_recovers_a_known_law(bench, p):
     ns = [1000, 5000]
-    value, p_fit = bench.power_fit(ns, [0.3 * n ** p for n in ns], 19186)
+    value, p_fit = sections.power_fit(ns, [0.3 * n ** p for n in ns], 19186)
     assert p_fit == pytest.approx(p, rel=1e-9)
     assert value == pytest.approx(0.3 * 19186 ** p, rel=1e-9)
 
@@ -43,26 +50,26 @@ def test_power_fit_with_noise_stays_between_neighbours(bench):
     rng = np.random.default_rng(0)
     ns = np.array([500, 1000, 2000, 5000])
     vals = 0.1 * ns ** 0.2 * (1 + 0.01 * rng.standard_normal(4))
-    value, p = bench.power_fit(ns, vals, 3000)
+    value, p = sections.power_fit(ns, vals, 3000)
     assert vals[2] < value < vals[3]
     assert abs(p - 0.2) < 0.05
 
 
 @pytest.mark.parametrize("jobs, slots, expected", [(21, 2, 11), (20, 2, 10), (1, 2, 1), (21, 64, 1), (7, 1, 7)])
 def test_rounds_of_equal_jobs(bench, jobs, slots, expected):
-    assert bench.rounds(jobs, slots) == expected
+    assert sections.rounds(jobs, slots) == expected
 
 
 def test_steps_follow_the_particle_step_budget(bench):
-    assert bench.steps_for("native", 20000, 1.0) == int(bench.BUDGET["native"] / 20000)
-    assert bench.steps_for("yade", 19186, 1.0) == round(bench.BUDGET["yade"] / 19186)
-    assert bench.steps_for("yade", 10 ** 7, 1.0) == bench.MIN_STEPS  # never fewer than the minimum
+    assert plan.steps_for("native", 20000, 1.0) == int(plan.BUDGET["native"] / 20000)
+    assert plan.steps_for("yade", 19186, 1.0) == round(plan.BUDGET["yade"] / 19186)
+    assert plan.steps_for("yade", 10 ** 7, 1.0) == plan.MIN_STEPS  # never fewer than the minimum
 
 
 def test_rate_is_per_core(bench):
     r = dict(n=1000, steps=200, wall=2.0, threads=2)
-    assert bench.rate(r) == pytest.approx(1000 * 200 / 2.0 / 2)
-    assert bench.steps_per_s(r) == pytest.approx(100.0)
+    assert sections.rate(r) == pytest.approx(1000 * 200 / 2.0 / 2)
+    assert sections.steps_per_s(r) == pytest.approx(100.0)
 
 
 # ------------------------------------------------------------------ refusals
@@ -75,7 +82,7 @@ def test_rate_is_per_core(bench):
                                          (["--sizes", "1000,5000", "--throughput-sizes", "2000"], "not among")])
 def test_bad_arguments_are_refused_before_any_run(bench, args, words):
     with pytest.raises(SystemExit) as e:
-        bench.parse_args(args)
+        plan.parse_args(args)
     assert words in str(e.value)
 
 
@@ -85,15 +92,15 @@ def test_the_sitting_waits_for_the_load_to_fall_and_no_longer_than_asked(bench):
         seq, slept = iter(loads), []
         return (lambda: (next(seq), 0.0, 0.0)), slept.append, slept
     load, sleep, slept = machine([1.9, 1.2, 0.7, 0.3, 0.2])
-    assert bench.wait_for_quiet(300, poll=10, load=load, sleep=sleep) == 0.3  # starts once quiet
+    assert timing.wait_for_quiet(300, poll=10, load=load, sleep=sleep) == 0.3  # starts once quiet
     assert slept == [10, 10, 10]
     load, sleep, slept = machine([2.0] * 10)
-    assert bench.wait_for_quiet(25, poll=10, load=load, sleep=sleep) == 2.0  # gives up: reported not quiet
+    assert timing.wait_for_quiet(25, poll=10, load=load, sleep=sleep) == 2.0  # gives up: reported not quiet
     assert slept == [10, 10, 5]
     load, sleep, slept = machine([2.0])
-    assert bench.wait_for_quiet(0, load=load, sleep=sleep) == 2.0 and slept == []
+    assert timing.wait_for_quiet(0, load=load, sleep=sleep) == 2.0 and slept == []
     load, sleep, slept = machine([0.1])
-    assert bench.wait_for_quiet(300, load=load, sleep=sleep) == 0.1 and slept == []  # quiet already
+    assert timing.wait_for_quiet(300, load=load, sleep=sleep) == 0.1 and slept == []  # quiet already
 
 
 def test_bad_arguments_exit_nonzero_from_the_command_line():
@@ -103,30 +110,30 @@ def test_bad_arguments_exit_nonzero_from_the_command_line():
 
 
 def test_defaults_and_quick(bench, tmp_path):
-    a = bench.parse_args([])
-    assert (a.sizes, a.throughput_sizes, a.full, a.out) == ([1000, 5000, 19186], [5000, 19186], 19186, bench.HERE)
-    q = bench.parse_args(["--quick"])
-    assert q.full == max(bench.QUICK_SIZES) and q.scale < 1
-    assert q.out != bench.HERE  # a quick check never overwrites bench/RESULTS.md
+    a = plan.parse_args([])
+    assert (a.sizes, a.throughput_sizes, a.full, a.out) == ([1000, 5000, 19186], [5000, 19186], 19186, plan.HERE)
+    q = plan.parse_args(["--quick"])
+    assert q.full == max(plan.QUICK_SIZES) and q.scale < 1
+    assert q.out != plan.HERE  # a quick check never overwrites bench/RESULTS.md
 
 
 def test_a_run_folder_with_other_parameters_is_refused(bench, tmp_path, monkeypatch):
-    monkeypatch.setattr(bench, "WORK", str(tmp_path))
+    monkeypatch.setattr(plan, "WORK", str(tmp_path))
     (tmp_path / "pack-n300").mkdir()
     (tmp_path / "pack-n300" / "summary.json").write_text(json.dumps(
         dict(engine="yade", n=300, b=0.05, mu=0.36, seed=1, dt=5e-7, finished=True, engine_version="v")))
     with pytest.raises(SystemExit, match="other parameters.*engine"):
-        bench.run_record(300, keep=True, current_version="v")
+        fixtures.run_record(300, keep=True, current_version="v")
 
 
 def test_a_run_of_another_build_is_kept_only_when_asked_and_marked(bench, tmp_path, monkeypatch):
-    monkeypatch.setattr(bench, "WORK", str(tmp_path))
+    monkeypatch.setattr(plan, "WORK", str(tmp_path))
     (tmp_path / "pack-n300").mkdir()
     (tmp_path / "pack-n300" / "summary.json").write_text(json.dumps(
         dict(engine="native", n=300, b=0.05, mu=0.36, seed=1, dt=5e-7, finished=True, engine_version="old")))
-    rec = bench.run_record(300, keep=True, current_version="new")
+    rec = fixtures.run_record(300, keep=True, current_version="new")
     assert rec["stale"] and rec["summary"]["engine_version"] == "old"
-    assert not bench.run_record(300, keep=False, current_version="old")["stale"]
+    assert not fixtures.run_record(300, keep=False, current_version="old")["stale"]
 
 
 # ------------------------------------------------------------------ LAMMPS
@@ -145,11 +152,11 @@ Loop time of 1.25 on 1 procs for 2000 steps with 500 atoms
 
 
 def test_lammps_output_is_read(bench):
-    r = bench.parse_lammps(LAMMPS_OUT)
+    r = timing.parse_lammps(LAMMPS_OUT)
     assert (r["steps"], r["wall"], r["n"], r["contacts"]) == (2000, 1.25, 500, 635)
     assert r["version"] == "29 Sep 2021 - Update 2"
     with pytest.raises(SystemExit, match="Loop time"):
-        bench.parse_lammps("ERROR: something\n")
+        timing.parse_lammps("ERROR: something\n")
 
 
 def small_state():
@@ -249,37 +256,63 @@ def summary(n, wall, threads=1):
                 seconds_in_engine=0.98 * wall, seconds_outside_engine=0.02 * wall, threads=threads)
 
 
-def run_bench(bench, tmp_path, monkeypatch, lammps=True, args=()):
-    """main() on stand-ins. Runs at N = 1000 and 5000 take 100 s and 100*5**1.2 s (c*N**1.2);
-    the 20000-disk run 3600 s on one thread, 2000 s on two (1.8x). Threads at 20000: two threads
-    1.5x one, each of two one-thread jobs at once 0.8x a lone one (a slowdown of 1.25). The
-    paper: 21 runs, 2 cores: 11 rounds of 3600 s * 1.25 = 4500 s: 13.75 h; 21 core-hours alone."""
-    walls = {(1000, 1): 100.0, (5000, 1): 100.0 * 5 ** 1.2, (20000, 1): 3600.0, (20000, 2): 2000.0}
-    calls = []
-    monkeypatch.setattr(bench, "native_version", lambda: "test")
+#: wall time [s] of the stand-in real runs by (N, threads): c*N**1.2 below 20000 disks
+WALLS = {(1000, 1): 100.0, (5000, 1): 100.0 * 5 ** 1.2, (20000, 1): 3600.0, (20000, 2): 2000.0}
+#: the stand-in tiled packings' peak RSS: 100 MB and 1000 bytes per disk
+TILED_RSS = (100e6, 1000.0)
+
+
+def stand_ins(monkeypatch, calls, lammps=True, on_measure=None):
+    """Every fixture and measurement of the bench replaced by stand-ins (nothing runs, nothing
+    is timed): runs with the WALLS above; each state, and each tiled packing, a dict of its
+    disks; tiling lays whole copies of a square box (convert.tile_layout, the bench's own rule),
+    so from a 5000-disk run 1000 and 4000 disks both give the run itself. on_measure(spec) is
+    called before each stand-in measurement (to fail one, or to look at the report meanwhile)."""
+    convert = sys.modules["convert"]
+    monkeypatch.setattr(fixtures, "native_version", lambda: "test")
 
     def run_record(n, keep, v, threads=1, tag=""):
         calls.append(("run", n, threads, tag))
-        return dict(summary=summary(n, walls[n, threads], threads), folder=f"pack-n{n}{tag}", stale=False,
+        return dict(summary=summary(n, WALLS[n, threads], threads), folder=f"pack-n{n}{tag}", stale=False,
                     run=dict(load_start="0.10 0.1 0.1", load_end="0.20 0.1 0.1", maxrss_kb=70 * 1024))
-    monkeypatch.setattr(bench, "run_record", run_record)
-    monkeypatch.setattr(bench, "lammps_available", lambda: lammps)
+    monkeypatch.setattr(fixtures, "run_record", run_record)
+    monkeypatch.setattr(timing, "lammps_available", lambda: lammps)
     # a state stands for its size: measure() below reads n from it
-    monkeypatch.setattr(bench, "make_states", lambda n, rec, lam, v: dict(
+    monkeypatch.setattr(fixtures, "make_states", lambda n, rec, lam, v: dict(
         n=n, native=dict(n=n), **{f"yade_{m}": dict(n=n) for m in ("exact", "stock", "none")}))
-    monkeypatch.setattr(bench, "make_collapse", lambda n, v: {f"{e}_{-s:g}": dict(n=n) for e in ("native", "yade")
-                                                              for s in bench.SKINS})
-    monkeypatch.setattr(bench, "paper_rows", lambda: [dict(n=20000)] * 21)
+    monkeypatch.setattr(fixtures, "make_collapse", lambda n, v: {f"{e}_{-s:g}": dict(n=n) for e in ("native", "yade")
+                                                                 for s in plan.SKINS})
+    monkeypatch.setattr(fixtures, "paper_rows", lambda: [dict(n=20000)] * 21)
+    # tiling: the run folder stands for its final checkpoint
+    monkeypatch.setattr(convert, "final_checkpoint", lambda folder: folder)
+
+    def tiled_count(checkpoint, n_min):
+        n = int(checkpoint.split("-n")[1].split("-")[0])
+        cols, rows = convert.tile_layout(n, n_min, 1.0, 1.0)
+        return cols * rows * n
+    monkeypatch.setattr(convert, "tiled_count", tiled_count)
+
+    def make_tiled(source, source_n, n):
+        calls.append(("tile", source_n, n))
+        return dict(n=tiled_count(source["folder"], n), tiled=True)
+    monkeypatch.setattr(fixtures, "make_tiled", make_tiled)
 
     def measure(spec):
+        if on_measure:
+            on_measure(spec)
         if spec.get("what") == "kr_pass":
             calls.append(("kr_pass", spec["path"]["n"]))
             return dict(loop=2e-4, comprehension=3e-4, contacts=100)
         v, n, t = variant_of(spec), spec["path"]["n"], spec["options"].get("threads", 1)
-        calls.append((v, n, t))
-        return fake_result(v, n, spec["steps"], t, 1.5 if t == 2 else 1.0)  # two threads: 1.5x the steps/s
+        calls.append((v, n, t) + (("tiled",) if spec["path"].get("tiled") else ()))
+        res = fake_result(v, n, spec["steps"], t, 1.5 if t == 2 else 1.0)  # two threads: 1.5x the steps/s
+        if spec["path"].get("tiled"):
+            res["peak_rss_kb"] = (TILED_RSS[0] + TILED_RSS[1] * n) / 1024
+        return res
 
     def measure_together(specs):
+        if on_measure:
+            on_measure(specs[0])
         calls.append(("together", len(specs)))
         return [fake_result("native", s["path"]["n"], s["steps"], 1, 0.8) for s in specs]
 
@@ -287,13 +320,23 @@ def run_bench(bench, tmp_path, monkeypatch, lammps=True, args=()):
         calls.append(("lammps", paths["n"], 1))
         return dict(fake_result("lammps", paths["n"], steps), version="29 Sep 2021")
 
-    monkeypatch.setattr(bench, "measure", measure)
-    monkeypatch.setattr(bench, "measure_together", measure_together)
-    monkeypatch.setattr(bench, "measure_lammps", measure_lammps)
+    monkeypatch.setattr(timing, "measure", measure)
+    monkeypatch.setattr(timing, "measure_together", measure_together)
+    monkeypatch.setattr(timing, "measure_lammps", measure_lammps)
     monkeypatch.setattr(os, "getloadavg", lambda: (0.1, 0.1, 0.1))
+
+
+def run_bench(bench, tmp_path, monkeypatch, lammps=True, args=(), sizes=("--sizes", "1000,5000,20000",
+              "--throughput-sizes", "5000,20000", "--scaling-sizes", "none"), code=0, on_measure=None):
+    """main() on stand-ins (stand_ins). Runs at N = 1000 and 5000 take 100 s and 100*5**1.2 s
+    (c*N**1.2); the 20000-disk run 3600 s on one thread, 2000 s on two (1.8x). Threads at 20000:
+    two threads 1.5x one, each of two one-thread jobs at once 0.8x a lone one (a slowdown of
+    1.25). The paper: 21 runs, 2 cores: 11 rounds of 3600 s * 1.25 = 4500 s: 13.75 h; 21
+    core-hours alone. Returns the report, its csv and the stand-ins' calls in order."""
+    calls = []
+    stand_ins(monkeypatch, calls, lammps, on_measure)
     out = tmp_path / "out"
-    assert bench.main(["--sizes", "1000,5000,20000", "--throughput-sizes", "5000,20000", "--scaling-sizes", "none",
-                       "--out", str(out), *args]) == 0
+    assert bench.main([*sizes, "--out", str(out), *args]) == code
     return (out / "RESULTS.md").read_text(), pd.read_csv(out / "results.csv"), calls
 
 
@@ -356,7 +399,7 @@ def test_a_whole_run_on_both_thread_counts_measures_the_speed_up(bench, tmp_path
 @pytest.mark.parametrize("args", [["--compare-threads", "0"], ["--full-threads", "2", "--compare-threads", "2"]])
 def test_compare_threads_must_be_another_count(bench, args):
     with pytest.raises(SystemExit, match="--compare-threads"):
-        bench.parse_args(args)
+        plan.parse_args(args)
 
 
 def test_variants_alternate_on_each_state(bench, tmp_path, monkeypatch):
@@ -374,6 +417,75 @@ def test_report_without_lammps_says_so(bench, tmp_path, monkeypatch):
     assert "LAMMPS was not measured" in md
     assert "| 20000 | 20 | 1 | 2 | not measured | 20.0 | 10.0 | - |" in md
     assert not any(c[0] == "lammps" for c in calls)
+
+
+def test_a_single_size_sitting_measures_each_tiled_packing_once(bench, tmp_path, monkeypatch):
+    """`--sizes 5000 --throughput-sizes 5000 --reps 3`: section 7's default sizes are tiled from
+    the one 5000-disk run, whose 1000- and 4000-disk tilings are both the run itself. That
+    packing is measured once (no bytes per disk divided by zero added disks); the others are
+    whole copies of it: 4 (20000 disks), 16, 56 and 210 copies. Each stand-in packing's RSS is
+    100 MB and 1000 bytes per disk, so every larger one reports 1000 bytes per disk."""
+    md, res, calls = run_bench(bench, tmp_path, monkeypatch,
+                               sizes=("--sizes", "5000", "--throughput-sizes", "5000", "--reps", "3"))
+    assert "failed" not in md and "not complete" not in md
+    for head in ("## 1.", "## 2.", "## 3.", "## 4.", "## 5.", "## 6.", "## 7."):
+        assert head in md
+    assert [c for c in calls if c[0] == "tile"] == [("tile", 5000, n) for n in (1000, 16000, 64000, 256000, 1024000)]
+    tiled = [c[1] for c in calls if c[-1] == "tiled"]
+    assert tiled == [n for n in (5000, 20000, 80000, 280000, 1050000) for _ in (1, 2)]  # 1 and 2 threads, once
+    assert "| 5000 | 10000 | 20 | 15 | 1.50 | 105 | – |" in md
+    for disks in (20000, 80000, 280000, 1050000):
+        assert f"| {disks} | {2 * disks} | 20 | 15 | 1.50 | {(100e6 + 1000 * disks) / 1e6:.0f} | 1000 |" in md
+    scaling = res[res.section == "scaling"]
+    assert sorted(set(scaling.n)) == [1000, 16000, 64000, 256000, 1024000] and len(scaling) == 3 * 5
+    assert "Wall time fitted" not in md  # one real run: nothing to fit
+
+
+@pytest.mark.parametrize("fails, number, words", [
+    (lambda spec: spec["options"].get("threads") == 2 and timing.BenchError("bench: worker died (exit 9)"),
+     3, "bench: worker died (exit 9)"),
+    (lambda spec: spec.get("what") == "kr_pass" and ZeroDivisionError("division by zero"),
+     6, "ZeroDivisionError: division by zero")])
+def test_a_failing_section_is_reported_and_the_others_kept(bench, tmp_path, monkeypatch, fails, number, words):
+    def on_measure(spec):
+        error = fails(spec)
+        if error:
+            raise error
+    md, res, calls = run_bench(bench, tmp_path, monkeypatch, code=1, on_measure=on_measure)
+    title = {3: "Threads", 6: "Faster, same physics"}[number]
+    assert f"## {number}. {title}: failed" in md and words in md
+    for k in {1, 2, 3, 4, 5, 6} - {number}:
+        assert f"## {k}. " in md and f"## {k}. {title}: failed" not in md
+    assert "The benchmark took" in md and "not complete" not in md  # the sitting went to its end
+    failed = res[res.variant == "failed"]
+    assert list(failed.section) == [{3: "threads", 6: "faster"}[number]] and words in failed.error.iloc[0]
+    assert (res.section == "throughput").sum() > 0 and (res.section == "paper").sum() > 0
+    if number == 3:  # the sections that read section 3's numbers go on without them
+        assert "native, 2 threads (loaded state, stepped)" not in md
+        assert "alone on one core)" in md and "Or one 2-thread job" not in md
+
+
+def test_each_section_is_on_disk_before_the_next_is_measured_and_a_stopped_sitting_keeps_them(bench, tmp_path,
+                                                                                                monkeypatch):
+    out = tmp_path / "out"
+    seen = []
+
+    def on_measure(spec):
+        report = out / "RESULTS.md"
+        seen.append((spec.get("what") or spec["options"].get("threads"),
+                     [k for k in range(1, 8) if report.exists() and f"## {k}. " in report.read_text()]))
+        if spec.get("what") == "kr_pass":
+            raise KeyboardInterrupt  # the sitting is stopped during section 6
+    with pytest.raises(KeyboardInterrupt):
+        run_bench(bench, tmp_path, monkeypatch, on_measure=on_measure)
+    assert seen[0] == (1, [])  # nothing written before the first section is measured
+    assert (2, [1, 2]) in seen  # section 3's measurements start with 1 and 2 on disk
+    assert seen[-1] == ("kr_pass", [1, 2, 3, 4, 5])
+    md = (out / "RESULTS.md").read_text()
+    assert "**This report is not complete**: section 6 had not been measured" in md
+    assert "The benchmark took" not in md
+    res = pd.read_csv(out / "results.csv")
+    assert set(res.section) >= {"throughput", "threads", "memory", "time", "paper"} and "faster" not in set(res.section)
 
 
 def test_a_tiled_checkpoint_is_the_settled_state_mirrored_copy_by_copy(convert, tmp_path, monkeypatch):
@@ -397,6 +509,8 @@ def test_a_tiled_checkpoint_is_the_settled_state_mirrored_copy_by_copy(convert, 
     eng.run(5)
     eng.save(src)
     assert convert.tile_layout(3, 12, 4e-3, 2e-3) == (1, 4)  # 4 copies, near square: 1 x 4 of 4 x 2 mm
+    # whole copies: any size up to one copy's worth is the checkpoint itself
+    assert convert.tiled_count(src, 12) == 12 and convert.tiled_count(src, 1) == convert.tiled_count(src, 3) == 3
     monkeypatch.setattr(convert, "tile_layout", lambda n, m, w, h: (2, 2))
     N = convert.tile_checkpoint(src, 12, str(tmp_path / "four.native.npz"))
     assert N == 12
@@ -438,11 +552,11 @@ def test_scaling_section_rates_and_bytes_per_disk(bench):
         return dict(n=n, steps=steps, wall=wall, threads=threads, peak_rss_kb=rss_mb * 1e6 / 1024, contacts=n)
     sc = {1000: {"j1": [res(1000, 1000, 1.0, 1, 100)], "j2": [res(1000, 1000, 0.8, 2, 101)]},
           1001000: {"j1": [res(1001000, 1000, 1001.0, 1, 1100)], "j2": [res(1001000, 1000, 800.8, 2, 1101)]}}
-    md, rows = bench.section_scaling(sc, 1000)
+    md, rows = sections.section_scaling(sc, 1000)
     text = "\n".join(md)
     assert "| 1000 | 1000 | 1 | 0.625 | 1.25 | 100 | – |" in text
     assert "| 1001000 | 1001000 | 1 | 0.625 | 1.25 | 1100 | 1000 |" in text
-    assert bench.section_scaling({}, 1000) == ([], [])
+    assert sections.section_scaling({}, 1000) == ([], [])
 
 
 # ------------------------------------------------------------------ two builds in lockstep
