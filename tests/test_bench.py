@@ -39,14 +39,14 @@ import timing  # noqa: E402
 # ------------------------------------------------------------------ arithmetic
 
 @pytest.mark.parametrize("p", [0.25, 1.2, 1.0, -0.5])
-def test_power_fit_recovers_a_known_law(bench, p):
+def test_power_fit_recovers_a_known_law(p):
     ns = [1000, 5000]
     value, p_fit = sections.power_fit(ns, [0.3 * n ** p for n in ns], 19186)
     assert p_fit == pytest.approx(p, rel=1e-9)
     assert value == pytest.approx(0.3 * 19186 ** p, rel=1e-9)
 
 
-def test_power_fit_with_noise_stays_between_neighbours(bench):
+def test_power_fit_with_noise_stays_between_neighbours():
     rng = np.random.default_rng(0)
     ns = np.array([500, 1000, 2000, 5000])
     vals = 0.1 * ns ** 0.2 * (1 + 0.01 * rng.standard_normal(4))
@@ -56,17 +56,17 @@ def test_power_fit_with_noise_stays_between_neighbours(bench):
 
 
 @pytest.mark.parametrize("jobs, slots, expected", [(21, 2, 11), (20, 2, 10), (1, 2, 1), (21, 64, 1), (7, 1, 7)])
-def test_rounds_of_equal_jobs(bench, jobs, slots, expected):
+def test_rounds_of_equal_jobs(jobs, slots, expected):
     assert sections.rounds(jobs, slots) == expected
 
 
-def test_steps_follow_the_particle_step_budget(bench):
+def test_steps_follow_the_particle_step_budget():
     assert plan.steps_for("native", 20000, 1.0) == int(plan.BUDGET["native"] / 20000)
     assert plan.steps_for("yade", 19186, 1.0) == round(plan.BUDGET["yade"] / 19186)
     assert plan.steps_for("yade", 10 ** 7, 1.0) == plan.MIN_STEPS  # never fewer than the minimum
 
 
-def test_rate_is_per_core(bench):
+def test_rate_is_per_core():
     r = dict(n=1000, steps=200, wall=2.0, threads=2)
     assert sections.rate(r) == pytest.approx(1000 * 200 / 2.0 / 2)
     assert sections.steps_per_s(r) == pytest.approx(100.0)
@@ -80,13 +80,13 @@ def test_rate_is_per_core(bench):
                                          (["--cores", "0"], "positive"),
                                          (["--quiet-wait", "-1"], "quiet-wait"),
                                          (["--sizes", "1000,5000", "--throughput-sizes", "2000"], "not among")])
-def test_bad_arguments_are_refused_before_any_run(bench, args, words):
+def test_bad_arguments_are_refused_before_any_run(args, words):
     with pytest.raises(SystemExit) as e:
         plan.parse_args(args)
     assert words in str(e.value)
 
 
-def test_the_sitting_waits_for_the_load_to_fall_and_no_longer_than_asked(bench):
+def test_the_sitting_waits_for_the_load_to_fall_and_no_longer_than_asked():
     # stand-ins for the load average and the clock: no test waits on wall-clock time
     def machine(loads):
         seq, slept = iter(loads), []
@@ -117,7 +117,7 @@ def test_defaults_and_quick(bench, tmp_path):
     assert q.out != plan.HERE  # a quick check never overwrites bench/RESULTS.md
 
 
-def test_a_run_folder_with_other_parameters_is_refused(bench, tmp_path, monkeypatch):
+def test_a_run_folder_with_other_parameters_is_refused(tmp_path, monkeypatch):
     monkeypatch.setattr(plan, "WORK", str(tmp_path))
     (tmp_path / "pack-n300").mkdir()
     (tmp_path / "pack-n300" / "summary.json").write_text(json.dumps(
@@ -126,7 +126,7 @@ def test_a_run_folder_with_other_parameters_is_refused(bench, tmp_path, monkeypa
         fixtures.run_record(300, keep=True, current_version="v")
 
 
-def test_a_run_of_another_build_is_kept_only_when_asked_and_marked(bench, tmp_path, monkeypatch):
+def test_a_run_of_another_build_is_kept_only_when_asked_and_marked(tmp_path, monkeypatch):
     monkeypatch.setattr(plan, "WORK", str(tmp_path))
     (tmp_path / "pack-n300").mkdir()
     (tmp_path / "pack-n300" / "summary.json").write_text(json.dumps(
@@ -151,7 +151,7 @@ Loop time of 1.25 on 1 procs for 2000 steps with 500 atoms
 """
 
 
-def test_lammps_output_is_read(bench):
+def test_lammps_output_is_read():
     r = timing.parse_lammps(LAMMPS_OUT)
     assert (r["steps"], r["wall"], r["n"], r["contacts"]) == (2000, 1.25, 500, 635)
     assert r["version"] == "29 Sep 2021 - Update 2"
@@ -397,7 +397,7 @@ def test_a_whole_run_on_both_thread_counts_measures_the_speed_up(bench, tmp_path
 
 
 @pytest.mark.parametrize("args", [["--compare-threads", "0"], ["--full-threads", "2", "--compare-threads", "2"]])
-def test_compare_threads_must_be_another_count(bench, args):
+def test_compare_threads_must_be_another_count(args):
     with pytest.raises(SystemExit, match="--compare-threads"):
         plan.parse_args(args)
 
