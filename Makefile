@@ -188,7 +188,9 @@ endef
 # From an empty bench/work/ on a quiet 2-core Zen 1 VM about 90 min: real native runs of 1,000, 2,000
 # and 5,000 disks on one thread and of 19,186 disks on two and on one (dt = 5e-7 s; the last two about
 # 23 and 37 min), then about 19 min of measurements, tiled packings up to a million disks included; runs
-# in bench/work/ made by the current native build are reused. bench-quick: 200 and 500 disks, a few minutes, its report in
+# in bench/work/ made by the current native build are reused. The report is rewritten after each section, so
+# a stopped bench keeps what it measured; a section that fails is reported as failed and the others still run
+# (make then stops with an error). bench-quick: 200 and 500 disks, a few minutes, its report in
 # bench/work/quick/ (never bench/RESULTS.md).
 BENCH_DEBS := lammps time
 .PHONY: bench-debs
