@@ -164,14 +164,14 @@ choices: setup $(YADE_SETUP)
 	$(PY) -m postproc choices docs/choices docs/choices $(if $(wildcard docs/seeds/summary.csv),docs/seeds)
 
 # the frictionless limit (mu = 0, b = 0): 2,000 disks, seed 7, its energies at every history sample
-# (bench/energy_budget.py --samples-only, about 10 min), and 300 disks with every force's work
+# (scripts/energy_budget.py --samples-only, about 10 min), and 300 disks with every force's work
 # booked step by step (about 2 min, a Python call per step; an interrupted budget run starts
 # again); their small outputs (summaries, analyses, the budgets and their figures) in
 # docs/frictionless/ and docs/frictionless/books-300/
 FRICTIONLESS := runs/frictionless
 frictionless: setup $(YADE_SETUP)
-	$(PY) bench/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=2000 seed=7 dt=1e-6 out=$(FRICTIONLESS)/n2000 --samples-only
-	$(PY) bench/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=300 seed=7 dt=1e-6 out=$(FRICTIONLESS)/books-300
+	$(PY) scripts/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=2000 seed=7 dt=1e-6 out=$(FRICTIONLESS)/n2000 --samples-only
+	$(PY) scripts/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=300 seed=7 dt=1e-6 out=$(FRICTIONLESS)/books-300
 	$(call publish_budget,$(FRICTIONLESS)/n2000,docs/frictionless)
 	$(call publish_budget,$(FRICTIONLESS)/books-300,docs/frictionless/books-300)
 
@@ -188,7 +188,9 @@ endef
 # From an empty bench/work/ on a quiet 2-core Zen 1 VM about 90 min: real native runs of 1,000, 2,000
 # and 5,000 disks on one thread and of 19,186 disks on two and on one (dt = 5e-7 s; the last two about
 # 23 and 37 min), then about 19 min of measurements, tiled packings up to a million disks included; runs
-# in bench/work/ made by the current native build are reused. bench-quick: 200 and 500 disks, a few minutes, its report in
+# in bench/work/ made by the current native build are reused. The report is rewritten after each section, so
+# a stopped bench keeps what it measured; a section that fails is reported as failed and the others still run
+# (make then stops with an error). bench-quick: 200 and 500 disks, a few minutes, its report in
 # bench/work/quick/ (never bench/RESULTS.md).
 BENCH_DEBS := lammps time
 .PHONY: bench-debs
