@@ -7,7 +7,9 @@
 PY      := /usr/bin/python3
 DEBS    := python3-numpy python3-scipy python3-pandas python3-matplotlib g++ python3-dev pybind11-dev
 YADE_DEBS := yade python3-yade
-TEST_DEBS := python3-pytest python3-pytest-xdist python3-vtk9
+TEST_DEBS := python3-pytest python3-pytest-xdist python3-vtk9 python3-sphinx python3-myst-parser
+# the manual (make docs): Sphinx with Markdown pages; numpy, because its parameter reference imports the package
+DOCS_DEBS := python3-sphinx python3-myst-parser python3-numpy
 # the small default packing of `make run`
 B       ?= 0.05
 MU      ?= 0.36
@@ -22,10 +24,10 @@ JOBS    ?= $(shell nproc)
 # pytest-xdist workers of `make test` (tests/conftest.py keeps each test file on one worker)
 TEST_JOBS ?= 2
 
-.PHONY: setup setup-yade test run pack analyze sweep sweep-slurm paper seeds methods biaxial repose size plateau choices frictionless bench bench-quick clean help
+.PHONY: setup setup-yade test run pack analyze sweep sweep-slurm paper seeds methods biaxial repose size plateau choices frictionless bench bench-quick docs clean help
 
 help:
-	@echo "make setup | setup-yade | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | methods | biaxial | repose | size | plateau | choices | bench | bench-quick"
+	@echo "make setup | setup-yade | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | methods | biaxial | repose | size | plateau | choices | bench | bench-quick | docs"
 
 # install whichever of the Debian packages $(1) are missing, with apt-get as root or through sudo
 define apt_install
@@ -56,7 +58,7 @@ TABLE_SETUP = $(if $(or $(filter yade,$(ENGINE)),$(shell grep -qsE "[\"']yade[\"
 
 # the native engine: one shared module, rebuilt when its sources change. No -march=native and
 # no -ffast-math, and no contraction into multiply-adds: a checkpoint must resume identically on
-# any node, and the arithmetic must stay YADE's (docs/yade-disk-step.md).
+# any node, and the arithmetic must stay YADE's (docs/manual/engines/yade-step.md).
 NATIVE_SRC := native/engine.cpp native/bindings.cpp native/engine.hpp native/kernels.hpp
 NATIVE_SO  := native/build/rollpack_native$(shell $(PY)-config --extension-suffix 2>/dev/null || echo .so)
 NATIVE_VERSION = 1.0+$(shell { cat $(NATIVE_SRC); echo '$(CXXFLAGS_NATIVE)'; } | sha1sum | cut -c1-12)
@@ -201,5 +203,12 @@ bench: setup-yade bench-debs
 bench-quick: setup-yade bench-debs
 	$(PY) bench/bench.py --quick
 
+# the manual, docs/manual/ -> docs/manual/_build/html/ (Sphinx, Markdown pages through MyST); every
+# warning is an error, as in make test (tests/test_docs.py), so a broken page or figure fails here
+docs:
+	$(call apt_install,$(DOCS_DEBS))
+	$(PY) -m sphinx -W --keep-going -b html docs/manual docs/manual/_build/html
+	@echo "rollpack: the manual is docs/manual/_build/html/index.html"
+
 clean:
-	rm -rf runs bench/work
+	rm -rf runs bench/work docs/manual/_build

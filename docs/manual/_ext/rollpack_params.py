@@ -1,0 +1,74 @@
+"""The ``rollpack-parameters`` directive: the table of every run parameter, generated from the
+package's declarations (``rollpack.params.parameters()``), so the reference cannot drift from
+the code. One row per parameter, in declaration order: name, default, unit, rule, who reads it
+(scope) and its one line of doc. Each row carries the anchor ``param-<name>``.
+"""
+from docutils import nodes
+from sphinx.util.docutils import SphinxDirective
+
+COLUMNS = (("name", 14), ("default", 10), ("unit", 8), ("rule", 14), ("read by", 14), ("doc", 40))
+
+
+def _fallback_rows(params):
+    """TEMPORARY, until ``rollpack.params.parameters()`` exists: rows built from DEFAULTS, RULES,
+    METHODS and SCENARIO_PARAMS. DEFAULTS keeps its doc in source comments only, so doc and unit
+    are empty here. Delete this function when the declarations land."""
+    rules = {name: why.replace("must ", "", 1) for name, _, why in params.RULES}
+    scope = {}
+    for owners, prefix in ((params.SCENARIO_PARAMS, "scenario"), (params.METHODS, "method")):
+        for owner, keys in owners.items():
+            for k in keys:
+                scope.setdefault(k, []).append(f"{prefix}={owner}")
+    return [dict(name=k, default=v, unit="", rule=rules.get(k, ""),
+                 scope=", ".join(scope.get(k, ["common"])), doc="")
+            for k, v in params.DEFAULTS.items()]
+
+
+def parameter_rows():
+    """Every parameter as a dict with the columns of the table."""
+    from rollpack import params
+    if not hasattr(params, "parameters"):
+        return _fallback_rows(params)
+    return [dict(name=p.name, default=p.default, unit=p.unit, rule=p.rule, scope=p.scope, doc=p.doc)
+            for p in params.parameters()]
+
+
+def _cell(text, literal=False):
+    entry = nodes.entry()
+    para = nodes.paragraph()
+    if text != "":
+        para += nodes.literal(text, text) if literal else nodes.Text(text)
+    entry += para
+    return entry
+
+
+class ParameterTable(SphinxDirective):
+    has_content = False
+
+    def run(self):
+        table = nodes.table(classes=["rollpack-parameters"])
+        group = nodes.tgroup(cols=len(COLUMNS))
+        table += group
+        for _, width in COLUMNS:
+            group += nodes.colspec(colwidth=width)
+        head = nodes.thead()
+        row = nodes.row()
+        for title, _ in COLUMNS:
+            row += _cell(title)
+        head += row
+        group += head
+        body = nodes.tbody()
+        for p in parameter_rows():
+            row = nodes.row(ids=[f"param-{p['name']}"])
+            row += _cell(p["name"], literal=True)
+            row += _cell(repr(p["default"]) if isinstance(p["default"], str) else f"{p['default']!r}", literal=True)
+            for key in ("unit", "rule", "scope", "doc"):
+                row += _cell(str(p[key]))
+            body += row
+        group += body
+        return [table]
+
+
+def setup(app):
+    app.add_directive("rollpack-parameters", ParameterTable)
+    return {"parallel_read_safe": True, "parallel_write_safe": True}
