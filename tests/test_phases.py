@@ -307,7 +307,7 @@ def test_a_phase_that_need_not_be_steady_waits_only_for_its_own_end(tmp_path, mo
 
 def test_the_readme_shows_the_packing_declaration_as_it_is():
     import re
-    with open(os.path.join(runs.ROOT, "README.md")) as f:
+    with open(os.path.join(runs.ROOT, "docs", "manual", "guide", "protocol.md")) as f:
         readme = f.read()
     with open(scenario.__file__) as f:
         code = f.read()
