@@ -24,10 +24,10 @@ JOBS    ?= $(shell nproc)
 # pytest-xdist workers of `make test` (tests/conftest.py keeps each test file on one worker)
 TEST_JOBS ?= 2
 
-.PHONY: setup setup-yade test run pack analyze sweep sweep-slurm paper seeds methods biaxial repose size plateau choices frictionless bench bench-quick docs clean help
+.PHONY: setup setup-yade test run pack analyze sweep sweep-slurm paper seeds methods biaxial repose size plateau choices frictionless bench bench-quick clean help
 
 help:
-	@echo "make setup | setup-yade | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | methods | biaxial | repose | size | plateau | choices | bench | bench-quick | docs"
+	@echo "make setup | setup-yade | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | methods | biaxial | repose | size | plateau | choices | bench | bench-quick"
 
 # install whichever of the Debian packages $(1) are missing, with apt-get as root or through sudo
 define apt_install
@@ -76,6 +76,14 @@ $(NATIVE_SO): $(NATIVE_SRC) Makefile
 test: setup-yade
 	$(call apt_install,$(TEST_DEBS))
 	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup
+
+# the manual, docs/manual/ -> docs/manual/_build/html/ (Sphinx, Markdown pages through MyST); every
+# warning is an error, as in make test (tests/test_docs.py), so a broken page or figure fails here
+.PHONY: docs
+docs:
+	$(call apt_install,$(DOCS_DEBS))
+	$(PY) -m sphinx -W --keep-going -b html docs/manual docs/manual/_build/html
+	@echo "rollpack: the manual is docs/manual/_build/html/index.html"
 
 run: setup $(YADE_SETUP)
 	$(MAKE) --no-print-directory pack B=$(B) MU=$(MU) N=$(N) SEED=$(SEED) OUT=$(OUT) DT=$(DT) ENGINE=$(ENGINE)
@@ -202,13 +210,6 @@ bench: setup-yade bench-debs
 
 bench-quick: setup-yade bench-debs
 	$(PY) bench/bench.py --quick
-
-# the manual, docs/manual/ -> docs/manual/_build/html/ (Sphinx, Markdown pages through MyST); every
-# warning is an error, as in make test (tests/test_docs.py), so a broken page or figure fails here
-docs:
-	$(call apt_install,$(DOCS_DEBS))
-	$(PY) -m sphinx -W --keep-going -b html docs/manual docs/manual/_build/html
-	@echo "rollpack: the manual is docs/manual/_build/html/index.html"
 
 clean:
 	rm -rf runs bench/work docs/manual/_build

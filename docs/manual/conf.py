@@ -29,3 +29,4 @@ html_title = "rollpack manual"
 html_static_path = []
 html_theme_options = {"description": "2-D DEM of rolling friction in granular packing",
                       "fixed_sidebar": True}
+html_sidebars = {"**": ["about.html", "navigation.html", "relations.html", "searchbox.html"]}
