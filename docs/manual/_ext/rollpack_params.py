@@ -13,7 +13,7 @@ def _fallback_rows(params):
     """TEMPORARY, until ``rollpack.params.parameters()`` exists: rows built from DEFAULTS, RULES,
     METHODS and SCENARIO_PARAMS. DEFAULTS keeps its doc in source comments only, so doc and unit
     are empty here. Delete this function when the declarations land."""
-    rules = {name: why.replace("must ", "", 1) for name, _, why in params.RULES}
+    rules = {name: why.replace("must ", "", 1).replace("be ", "", 1) for name, _, why in params.RULES}
     scope = {}
     for owners, prefix in ((params.SCENARIO_PARAMS, "scenario"), (params.METHODS, "method")):
         for owner, keys in owners.items():
@@ -31,6 +31,13 @@ def parameter_rows():
         return _fallback_rows(params)
     return [dict(name=p.name, default=p.default, unit=p.unit, rule=p.rule, scope=p.scope, doc=p.doc)
             for p in params.parameters()]
+
+
+def _default(value):
+    """A default as it would be written on the command line: 1e+05 rather than 100000.0."""
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
 
 
 def _cell(text, literal=False):
@@ -58,10 +65,17 @@ class ParameterTable(SphinxDirective):
         head += row
         group += head
         body = nodes.tbody()
-        for p in parameter_rows():
+        rows = parameter_rows()
+        # the table is the code's: rebuild this page whenever a module of the package or this file changes
+        import sys
+        for name, module in list(sys.modules.items()):
+            if (name == "rollpack" or name.startswith("rollpack.")) and getattr(module, "__file__", None):
+                self.env.note_dependency(module.__file__)
+        self.env.note_dependency(__file__)
+        for p in rows:
             row = nodes.row(ids=[f"param-{p['name']}"])
             row += _cell(p["name"], literal=True)
-            row += _cell(repr(p["default"]) if isinstance(p["default"], str) else f"{p['default']!r}", literal=True)
+            row += _cell(_default(p["default"]), literal=True)
             for key in ("unit", "rule", "scope", "doc"):
                 row += _cell(str(p[key]))
             body += row
