@@ -12,6 +12,7 @@ import re
 
 # new prefix -> old prefix, most specific first
 _MOVED = [
+    ("results/demo/yade/figures/", "docs/figures/"),
     ("results/biaxial/damping/", "docs/biaxial-damping/"),
     ("results/repose/damping/", "docs/repose-damping/"),
     ("results/repose/d0.2/", "docs/repose-d0.2/"),
