@@ -6,7 +6,7 @@ Definitions (they make the numbers in ``analysis.json``; angles in degrees, SI u
 * **The tilt** of a history sample is ``tilt_deg``: the angle of the box's gravity from its -y
   axis, towards +x (the box's floor descends towards +x).
 * **The surface's angle** of a sample is ``surface_angle_deg``, the run's own coarse estimate
-  (rollpack.avalanche.surface_angle: the angle to the horizontal of the line through the mean
+  (rollpack.scenarios.avalanche.surface_angle: the angle to the horizontal of the line through the mean
   surface heights of two windows clear of the walls). While the layer holds, it follows the tilt;
   when the layer avalanches, disks run down the slope and it falls.
 * **The avalanche angle** ``avalanche_angle_deg`` is the steepest surface angle of the ``tilt``

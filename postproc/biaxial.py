@@ -3,7 +3,7 @@
 The shear's samples (history.csv rows with an axial strain) carry the axial strain eps_a, the
 lateral strain eps_l, the volumetric strain eps_v (compression positive), sigma_1 and sigma_3
 [N/m], the stress ratio (sigma_1 - sigma_3)/(sigma_1 + sigma_3) and the inertial number
-(rollpack.biaxial). From them:
+(rollpack.scenarios.biaxial). From them:
 
 * ``sin_phi_peak``: the largest stress ratio after smoothing it by a running mean over
   PEAK_WINDOW of axial strain (a small box's stress ratio jumps as force chains buckle; the

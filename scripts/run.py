@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""One run of any scenario (rollpack.scenario): build, phases, exports.
+"""One run of any scenario (rollpack.scenarios): build, phases, exports.
 
     /usr/bin/python3 scripts/run.py scenario=packing b=0.05 mu=0.36 n=1000 seed=1 out=runs/demo
     yade -n -x scripts/run.py          # with YADE_BATCH=table:line (yade-batch does this)

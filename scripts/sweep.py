@@ -53,10 +53,11 @@ import time
 from rollpack import table as tables
 from rollpack.engines import ENGINES  # the names only: no engine is imported
 from rollpack.io import atomic_write
-from rollpack.params import DEFAULTS, METHODS, ParameterError, validate
+from rollpack.params import DEFAULTS, ParameterError, validate
+from rollpack.scenarios.packing import METHODS
 from rollpack.params import row_name as _row_name
 from rollpack.runfolder import differences, read_summary
-from rollpack.scenario import SCENARIOS  # the declarations only: nothing runs
+from rollpack.scenarios import SCENARIOS  # the declarations only: nothing runs
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)

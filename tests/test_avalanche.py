@@ -17,7 +17,8 @@ import pytest
 
 import runs
 from postproc import avalanche as pa
-from rollpack import avalanche, params, scenario
+from rollpack import params, scenarios
+from rollpack.scenarios import avalanche, packing, phases
 from runs import straight_run as straight, summary as read_summary
 
 PHASES = ["fill", "fill_equilibrium", "tilt", "avalanche", "avalanche_equilibrium"]
@@ -123,7 +124,7 @@ def test_the_run_s_surface_angle_follows_the_tilt_of_a_flat_layer_and_reads_a_sl
     class Run:  # what surface_angle reads of a run
         pass
     run = Run()
-    run.p, run._avalanche_layout = p, lay
+    run.p, run.geometry = p, lay
     width = lay["right_x"]
     for box_slope, tilt in ((0.0, 0.0), (0.0, 17.0), (-5.0, 12.0), (4.0, 30.0)):
         x, y, r = synthetic_layer(box_slope, width=width, depth=0.01)
@@ -166,12 +167,12 @@ def test_avalanche_parameters_are_refused_in_another_scenario():
 
 def test_avalanche_declares_its_phases():
     p = params.validate(dict(scenario="avalanche"))
-    declared = scenario.SCENARIOS["avalanche"].phases(p)
+    declared = scenarios.SCENARIOS["avalanche"].phases(p)
     assert [ph.name for ph in declared] == PHASES
     assert [ph.export for ph in declared if ph.export] == ["layer"]
     tilt = declared[2]
     assert not tilt.needs_steady and [type(c).__name__ for c in tilt.control] == ["TiltGravity"]
-    none = scenario.SCENARIOS["avalanche"].phases(params.validate(dict(scenario="avalanche", equilibrium="none")))
+    none = scenarios.SCENARIOS["avalanche"].phases(params.validate(dict(scenario="avalanche", equilibrium="none")))
     assert [(ph.name, ph.export) for ph in none] == [("fill", "layer"), ("tilt", None), ("avalanche", None)]
 
 

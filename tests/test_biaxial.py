@@ -16,7 +16,8 @@ import pytest
 import runs
 import synthetic
 from postproc import biaxial as pb
-from rollpack import biaxial, params, protocol, scenario
+from rollpack import params, protocol, scenarios
+from rollpack.scenarios import biaxial, packing, phases
 from rollpack.runfolder import RunFolder
 from rollpack.snapshot import CONTACT_COLUMNS, Snapshot
 from runs import standin_params as run_params, straight_run as straight, summary as read_summary
@@ -52,7 +53,7 @@ def test_the_preparation_is_the_methods_then_consolidation_and_shear():
     assert phases(method="isotropic") == ["isotropic", "consolidation", "shear"]
     assert phases(method="pluviation") == ["pluviation", "deposition_equilibrium", "consolidation", "shear"]
     assert not biaxial.SHEAR.needs_steady and biaxial.CONSOLIDATION.needs_steady
-    assert scenario.get("biaxial") is biaxial.BIAXIAL
+    assert scenarios.get("biaxial") is biaxial.BIAXIAL
 
 
 # ------------------------------------------------------------------ what a sample measures

@@ -9,7 +9,8 @@ import pytest
 
 import runs
 import sweep as sw
-from rollpack import params, protocol, scenario
+from rollpack import params, protocol, scenarios
+from rollpack.scenarios import packing, phases
 from rollpack.runfolder import RunFolder
 from runs import standin_params as run_params, straight_run as straight, summary as read_summary
 
@@ -88,17 +89,17 @@ def test_a_table_may_name_the_method_and_a_bad_one_stops_the_sweep_before_any_ro
 
 def test_isotropic_declares_its_phases_and_the_deposition_ones_keep_the_gravity_bound(tmp_path):
     p = run_params(tmp_path, method="isotropic")
-    declared = scenario.PACKING.phases(p)
+    declared = packing.PACKING.phases(p)
     assert [ph.name for ph in declared] == ISO_PHASES
     assert [ph.export for ph in declared if ph.export] == ["prepared"]
-    assert [ph.name for ph in scenario.PACKING.phases(run_params(tmp_path, method="isotropic", equilibrium="none"))] \
+    assert [ph.name for ph in packing.PACKING.phases(run_params(tmp_path, method="isotropic", equilibrium="none"))] \
         == ISO_PHASES[:3]
     run = protocol.Protocol(p, RunFolder(str(tmp_path)))
     d_mean = 0.5 * (p["d_min"] + p["d_max"])
     # without gravity: a fraction ke_tol of the elastic energy of a disk confined by sigma_iso
     assert declared[0].steady_energy(run) == pytest.approx(p["ke_tol"] * (p["sigma_iso"] * d_mean) ** 2 / p["kn"])
-    for ph in declared[1:] + scenario.PACKING.phases(run_params(tmp_path)):
-        assert ph.steady_energy is scenario.lifting_energy, ph.name
+    for ph in declared[1:] + packing.PACKING.phases(run_params(tmp_path)):
+        assert ph.steady_energy is phases.lifting_energy, ph.name
 
 
 def test_isotropic_runs_gravity_free_to_sigma_iso_then_loads_to_sigma_v(tmp_path):
@@ -109,7 +110,7 @@ def test_isotropic_runs_gravity_free_to_sigma_iso_then_loads_to_sigma_v(tmp_path
     run.place()
     run.state["params"] = p
     run.run_phase()  # the isotropic phase
-    assert run.engine.gravity == 0.0 and set(run.engine.servos) == set(scenario.WALLS)
+    assert run.engine.gravity == 0.0 and set(run.engine.servos) == set(phases.WALLS)
     check_prepared(tmp_path / "prepared", p)
     run.run_phase()  # settle: servos off, top wall gone, gravity on
     assert run.engine.gravity == p["gravity"] and not run.engine.servos and "top" not in run.engine.walls

@@ -1,4 +1,4 @@
-"""Scenarios made of phases (rollpack.scenario): the packing study's phases, a scenario
+"""Scenarios made of phases (rollpack.scenarios): the packing study's phases, a scenario
 declared here and run end to end, the `scenario` parameter, scripts/run.py. On the
 stand-in engine (rollpack.engines.standin), a second or so a run."""
 import filecmp
@@ -13,7 +13,8 @@ import pytest
 
 import runs
 import sweep as sw
-from rollpack import params, protocol, scenario
+from rollpack import params, protocol, scenarios
+from rollpack.scenarios import packing, phases
 from rollpack.engines.standin import StandInEngine
 from rollpack.runfolder import RunFolder
 from runs import standin_params as run_params, straight_run as straight, summary as read_summary
@@ -78,7 +79,7 @@ def crash_then_resume(out, monkeypatch, crash_at, **kw):
 def test_packing_runs_its_phases_in_order_and_each_does_what_it_declares(tmp_path, equilibrium, names,
                                                                          exported_after):
     p = run_params(tmp_path, equilibrium=equilibrium)
-    declared = scenario.PACKING.phases(p)
+    declared = packing.PACKING.phases(p)
     assert [ph.name for ph in declared] == names
     assert [ph.name for ph in declared if ph.export] == [exported_after]
     s = straight(tmp_path, equilibrium=equilibrium)
@@ -156,7 +157,7 @@ def test_an_unknown_scenario_is_refused_naming_it_and_the_known_ones(tmp_path):
 def test_the_default_scenario_keeps_row_names_and_another_one_names_its_rows(monkeypatch):
     assert params.row_name(dict(b=0.1, scenario="packing")) == params.row_name(dict(b=0.1)) \
         == "b=0.1_mu=0.36_n=19186_seed=1"
-    monkeypatch.setitem(scenario.SCENARIOS, "other", scenario.PACKING)
+    monkeypatch.setitem(scenarios.SCENARIOS, "other", packing.PACKING)
     assert params.row_name(dict(b=0.1, scenario="other")) == "b=0.1_mu=0.36_n=19186_seed=1_scenario=other"
     # every published row of every committed table is still found under the name its table gives it
     # (docs/validation names its folders otherwise: by engine variant)
@@ -230,10 +231,11 @@ class CountSamples:
 
 PRESS_TIME = 0.1  # [s]: more than twice what the steady test alone lets the stand-in's press last
 
-SETTLE_PRESS = scenario.Scenario("settle_press", build=scenario.box_of_disks, smallest=scenario.BOX_OF_30, phases=lambda p: (
-    scenario.Phase("settle", on_entry=(scenario.DampGravity(True),), export="settled"),
-    scenario.Phase("press", on_entry=(scenario.AddTopWall(), scenario.StartTopServo()),
-                   control=(CountSamples(),), until=(scenario.SigmaVOnTarget(), PhaseLasts(PRESS_TIME))),
+SETTLE_PRESS = phases.Scenario("settle_press", build=packing.box_of_disks, smallest=packing.SMALLEST,
+                                geometry=packing.box_geometry, check=packing.check, phases=lambda p: (
+    phases.Phase("settle", on_entry=(phases.DampGravity(True),), export="settled"),
+    phases.Phase("press", on_entry=(phases.AddTopWall(), phases.StartTopServo()),
+                   control=(CountSamples(),), until=(phases.SigmaVOnTarget(), PhaseLasts(PRESS_TIME))),
 ))
 
 
@@ -241,7 +243,7 @@ SETTLE_PRESS = scenario.Scenario("settle_press", build=scenario.box_of_disks, sm
 def settle_press(monkeypatch):
     with pytest.raises(params.ParameterError, match="settle_press"):
         params.validate(dict(scenario="settle_press"))  # unknown until declared
-    monkeypatch.setitem(scenario.SCENARIOS, SETTLE_PRESS.name, SETTLE_PRESS)
+    monkeypatch.setitem(scenarios.SCENARIOS, SETTLE_PRESS.name, SETTLE_PRESS)
 
 
 def test_a_two_phase_scenario_declared_here_runs_end_to_end(tmp_path, settle_press):
@@ -285,14 +287,15 @@ def test_the_declared_scenario_resumed_mid_phase_gives_the_straight_run(tmp_path
     assert a["press_samples"] == b["press_samples"]  # the control's count came through the checkpoint
 
 
-SETTLE_SHEAR = scenario.Scenario("settle_shear", build=scenario.box_of_disks, smallest=scenario.BOX_OF_30, phases=lambda p: (
-    scenario.Phase("settle", on_entry=(scenario.DampGravity(True),)),
-    scenario.Phase("shear", until=(PhaseLasts(PRESS_TIME),), needs_steady=False),
+SETTLE_SHEAR = phases.Scenario("settle_shear", build=packing.box_of_disks, smallest=packing.SMALLEST,
+                                geometry=packing.box_geometry, check=packing.check, phases=lambda p: (
+    phases.Phase("settle", on_entry=(phases.DampGravity(True),)),
+    phases.Phase("shear", until=(PhaseLasts(PRESS_TIME),), needs_steady=False),
 ))
 
 
 def test_a_phase_that_need_not_be_steady_waits_only_for_its_own_end(tmp_path, monkeypatch, capsys):
-    monkeypatch.setitem(scenario.SCENARIOS, SETTLE_SHEAR.name, SETTLE_SHEAR)
+    monkeypatch.setitem(scenarios.SCENARIOS, SETTLE_SHEAR.name, SETTLE_SHEAR)
     s = straight(tmp_path, scenario="settle_shear", progress_interval=1e-9)  # a line every sample
     assert s["finished"] and s["phases"]["shear"]["time"] >= PRESS_TIME
     lines = capsys.readouterr().out.splitlines()
@@ -310,8 +313,44 @@ def test_the_readme_shows_the_packing_declaration_as_it_is():
     import re
     with open(os.path.join(runs.ROOT, "docs", "manual", "guide", "protocol.md")) as f:
         readme = f.read()
-    with open(scenario.__file__) as f:
+    with open(packing.__file__) as f:
         code = f.read()
     shown = re.search(r"```python\n(DEPOSITION = .*?)```", readme, re.S)
     assert shown and "PACKING = Scenario(" in shown.group(1)
     assert shown.group(1) in code
+
+
+# ------------------------------------------------------------------ an experiment is one declaration and one line
+
+TINY_KICK = __import__("rollpack.parameter", fromlist=["Param"]).Param(
+    "kick_time", 0.05, "s", "how long the tiny experiment presses", "must be > 0", lambda p: p["kick_time"] > 0)
+
+
+def _tiny_check(p):
+    if p["sigma_v"] > 1e6:
+        raise params.ParameterError(f"parameter sigma_v={p['sigma_v']!r} is more than the tiny experiment takes")
+
+
+TINY = phases.Scenario(
+    "tiny", build=packing.box_of_disks, geometry=packing.box_geometry, check=_tiny_check, parameters=(TINY_KICK,),
+    smallest=phases.Smallest(40, "the tiny experiment wants forty disks"),
+    phases=lambda p: (phases.Phase("settle", on_entry=(phases.DampGravity(True),)),
+                      phases.Phase("press", on_entry=(phases.AddTopWall(), phases.StartTopServo()),
+                                   until=(phases.SigmaVOnTarget(),))))
+
+
+def test_an_experiment_declared_here_is_one_line_in_the_table_and_runs_through_run_py(tmp_path, monkeypatch):
+    """The scenario above is the whole experiment; one entry in the table makes it a run that the
+    entry point of scripts/run.py (rollpack.cli.main) takes, checks and runs."""
+    from rollpack import cli
+    monkeypatch.setitem(scenarios.SCENARIOS, TINY.name, TINY)
+    merged = {q.name: q for q in params._merge().values()}  # its own parameter joins the declarations
+    assert merged["kick_time"].scope == "scenario=tiny" and merged["kick_time"].unit == "s"
+    words = ["scenario=tiny", "engine=standin", "dt=1e-6", "progress_interval=1e9"]
+    assert cli.main(words + ["n=39", f"out={tmp_path / 'small'}"]) == 2  # its own smallest run
+    assert not (tmp_path / "small").exists()
+    assert cli.main(words + ["n=40", "sigma_v=2e6", f"out={tmp_path / 'bad'}"]) == 2  # its own check
+    assert cli.main(words + ["n=40", f"out={tmp_path / 'run'}"]) == 0
+    s = read_summary(tmp_path / "run")
+    assert s["finished"] and s["scenario"] == "tiny" and set(s["phases"]) == {"settle", "press"}
+    assert abs(s["sigma_v"] - s["parameters"]["sigma_v"]) <= s["sigma_tol"] * s["parameters"]["sigma_v"]

@@ -10,7 +10,8 @@ import pandas as pd
 import pytest
 
 import runs
-from rollpack import params, protocol, scenario
+from rollpack import params, protocol, scenarios
+from rollpack.scenarios import packing, phases
 from rollpack.placement import number_by_column, place_disks
 from rollpack.runfolder import RunFolder
 from runs import standin_params as run_params, straight_run as straight, summary as read_summary
@@ -58,7 +59,7 @@ def test_the_rain_time_is_the_mass_over_the_flux():
     width = params.box_size(2000)[0]
     mass = 2000 * p["areal_density"] * np.pi * np.mean(np.random.default_rng(0).uniform(
         p["d_min"], p["d_max"], 1_000_000) ** 2) / 4
-    assert params.rain_time(p) == pytest.approx(mass / (p["pluviation_rate"] * width), rel=2e-3)
+    assert packing.release_time(p) == pytest.approx(mass / (p["pluviation_rate"] * width), rel=2e-3)
 
 
 # ------------------------------------------------------------------ the phases, on the stand-in
@@ -66,13 +67,13 @@ def test_the_rain_time_is_the_mass_over_the_flux():
 
 def test_pluviation_declares_its_phases():
     p = params.validate(dict(method="pluviation"))
-    declared = scenario.PACKING.phases(p)
+    declared = packing.PACKING.phases(p)
     assert [ph.name for ph in declared] == PLUV_PHASES
     assert [ph.export for ph in declared if ph.export] == ["deposited"]
-    assert [ph.name for ph in scenario.PACKING.phases(params.validate(dict(method="pluviation",
+    assert [ph.name for ph in packing.PACKING.phases(params.validate(dict(method="pluviation",
                                                                            equilibrium="none")))] \
         == ["pluviation", "compression"]
-    assert all(ph.steady_energy is scenario.lifting_energy for ph in declared)
+    assert all(ph.steady_energy is phases.lifting_energy for ph in declared)
 
 
 def test_on_the_standin_the_reservoir_is_released_lowest_first_and_never_moves_while_parked(tmp_path):
@@ -97,7 +98,7 @@ def test_on_the_standin_the_reservoir_is_released_lowest_first_and_never_moves_w
             assert bottom[~blocked].max() <= bottom[blocked].min()
         assert np.array_equal(s["x"][blocked], placed["x"][blocked])
         assert np.array_equal(s["y"][blocked], placed["y"][blocked])
-        scenario.RainReservoir().apply(run)
+        phases.RainReservoir().apply(run)
     assert seen == sorted(seen, reverse=True) and len(seen) > 3
 
 
@@ -148,9 +149,9 @@ def test_native_rain_releases_the_disks_at_the_rate_lowest_first(native_rain):
     assert np.array_equal(got, want)
     # the rain lasts rain_time (to a sample), then the phase waits for the pile to come to rest
     last = rain["time"].to_numpy()[np.flatnonzero(want > 0)[-1]]
-    assert last == pytest.approx(params.rain_time(p), abs=2 * p["sample_interval"] + 0.05 * params.rain_time(p))
+    assert last == pytest.approx(packing.release_time(p), abs=2 * p["sample_interval"] + 0.05 * packing.release_time(p))
     s = read_summary(native_rain["straight"])
-    assert s["phases"]["pluviation"]["time"] > params.rain_time(p)
+    assert s["phases"]["pluviation"]["time"] > packing.release_time(p)
 
 
 def test_native_rained_packing_carries_its_weight_and_sigma_v(native_rain):

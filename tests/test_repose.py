@@ -17,7 +17,8 @@ import pytest
 
 import runs
 from postproc import repose as pr
-from rollpack import params, protocol, repose, scenario
+from rollpack import params, protocol, scenarios
+from rollpack.scenarios import packing, phases, repose
 from rollpack.engines.native import read_checkpoint
 from rollpack.runfolder import RunFolder
 from runs import straight_run as straight, summary as read_summary
@@ -208,11 +209,11 @@ def test_the_layout_is_a_rough_base_with_a_gate_in_a_gap():
 
 def test_repose_declares_its_phases():
     p = params.validate(dict(scenario="repose"))
-    declared = scenario.SCENARIOS["repose"].phases(p)
+    declared = scenarios.SCENARIOS["repose"].phases(p)
     assert [ph.name for ph in declared] == PHASES
     assert [ph.export for ph in declared if ph.export] == ["column"]
     assert [ph.name for ph in declared if ph.control] == ["collapse", "collapse_equilibrium"]
-    none = scenario.SCENARIOS["repose"].phases(params.validate(dict(scenario="repose", equilibrium="none")))
+    none = scenarios.SCENARIOS["repose"].phases(params.validate(dict(scenario="repose", equilibrium="none")))
     assert [(ph.name, ph.export) for ph in none] == [("fill", "column"), ("collapse", None)]
 
 

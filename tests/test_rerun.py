@@ -11,7 +11,8 @@ import subprocess
 import pytest
 
 import runs
-from rollpack import avalanche, params, scenario
+from rollpack import params, scenarios
+from rollpack.scenarios import avalanche, packing, phases
 from rollpack.runfolder import differences, recorded_parameters
 
 RUN = os.path.join(runs.ROOT, "scripts", "run.py")
@@ -157,9 +158,9 @@ def test_a_published_row_made_with_other_parameters_is_not_counted_done(tmp_path
 # ------------------------------------------------------------------ the smallest run a scenario can measure
 
 
-@pytest.mark.parametrize("name", sorted(scenario.SCENARIOS))
+@pytest.mark.parametrize("name", sorted(scenarios.SCENARIOS))
 def test_every_scenario_refuses_a_run_below_its_smallest_naming_n_and_the_bound(tmp_path, name):
-    sc = scenario.SCENARIOS[name]
+    sc = scenarios.SCENARIOS[name]
     bound = sc.smallest.bound(params.validate(dict(scenario=name)))
     assert bound > 1 and sc.smallest.why
     out = tmp_path / "small"

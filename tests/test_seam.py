@@ -286,7 +286,7 @@ def test_without_gravity_a_disk_floats_at_constant_velocity_and_falls_again_with
 @pytest.mark.parametrize("damp_gravity", [False, True])
 @pytest.mark.parametrize("setup", MECHANICS)
 def test_tilted_gravity_accelerates_a_free_disk_along_it_and_is_damped_as_vertical_gravity_is(setup, damp_gravity):
-    """A box tilted by t feels g*cos(t) along -y and g*sin(t) along +x (rollpack.avalanche): a free
+    """A box tilted by t feels g*cos(t) along -y and g*sin(t) along +x (rollpack.scenarios.avalanche): a free
     disk falls along that direction, exactly, when damping spares gravity, and at (1 - 0.2) of it
     in each component when damping acts on the whole force (the disk moves with its acceleration)."""
     g, t, dt, steps = 9.81, math.radians(23.0), 1e-6, 2000
@@ -347,7 +347,7 @@ def busy_heap(remove: bool):
     else:
         e.set_wall_velocity("right", 0.02)
     e.set_blocked([0, 7, 13, 21, 33])
-    e.set_gravity(5.0, 1.5)  # tilted, as a tilted box's (rollpack.avalanche)
+    e.set_gravity(5.0, 1.5)  # tilted, as a tilted box's (rollpack.scenarios.avalanche)
     return e
 
 
@@ -409,7 +409,7 @@ def test_native_matches_yade_bit_for_bit_with_a_side_wall_servo_and_the_rest():
     """The heap of test_engines_agree, YADE in sorted order, with a servo on the right wall
     from the start, a left wall receding at a fixed velocity, three blocked disks, gravity
     halved midway, then the left wall moved and the servo moved to the left wall, and gravity
-    tilted by 20 degrees (a tilted box's, rollpack.avalanche) for the last 10,000 steps."""
+    tilted by 20 degrees (a tilted box's, rollpack.scenarios.avalanche) for the last 10,000 steps."""
     from test_engines_agree import KEYS, heap, state
     twins = heap("native"), heap("yade", sorted_loop=True)
     for e in twins:

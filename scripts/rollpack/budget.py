@@ -33,13 +33,14 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 
 import numpy as np
 import pandas as pd
 
-from rollpack import protocol
-from rollpack.params import parse_words, validate, check_output_folder
-from rollpack.runfolder import RunFolder
+from . import protocol
+from .params import check_output_folder, parse_words, validate
+from .runfolder import OtherParameters, RunFolder
 
 CLASSES = ("top", "side_wall", "rattler", "bulk")
 
@@ -186,6 +187,11 @@ def main(argv) -> int:
     p = validate(parse_words([a for a in argv if a != "--samples-only"]))
     p["out"] = check_output_folder(p["out"])
     folder = RunFolder(p["out"])
+    try:
+        folder.refuse_other_parameters(p)
+    except OtherParameters as e:
+        print(f"rollpack: error: {e}", file=sys.stderr)
+        return 2
     folder.lock()
     if folder.is_finished() and os.path.exists(os.path.join(p["out"], "energy_budget.csv")):
         print(f"{p['out']} already holds a finished budget run; nothing to do")

@@ -94,7 +94,7 @@ def write_vtk(path: str, p: dict) -> None:
 
 
 #: Each wall's axis (0: x, 1: y) and the sign of its outward normal along it, as in
-#: rollpack.scenario.OUTWARD (not imported: this module stays free of the engines).
+#: rollpack.scenarios.phases.OUTWARD (not imported: this module stays free of the engines).
 _WALL_OUTWARD = {"bottom": (1, -1), "left": (0, -1), "right": (0, 1), "top": (1, 1)}
 #: Codes of the contacts.vtk `kind` cell scalar (legacy VTK has no text scalars).
 VTK_CONTACT_KINDS = {"particle": 0, "wall": 1}

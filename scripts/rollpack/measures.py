@@ -3,7 +3,7 @@ its summary. SI units: stresses in N/m (force per unit length of wall), energies
 
 Every measure is computed from the engine's snapshot (rollpack.snapshot), never asked
 of the engine, so both engines are measured alike. A scenario names these functions as
-what it measures (rollpack.scenario); the driver (rollpack.protocol) only records them.
+what it measures (rollpack.scenarios); the driver (rollpack.protocol) only records them.
 """
 from __future__ import annotations
 

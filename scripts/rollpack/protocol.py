@@ -1,4 +1,4 @@
-"""The driver: runs a scenario's phases (rollpack.scenario) on one engine, and saves them.
+"""The driver: runs a scenario's phases (rollpack.scenarios) on one engine, and saves them.
 
 For each phase of the run's scenario, in order:
 
@@ -25,17 +25,18 @@ import os
 import time
 
 from . import engines, export
-from . import scenario as scenarios
+from . import scenarios
 from . import snapshot as snap
 from .faults import maybe_die
 from .model import CheckpointMismatch, ContactModel, Dynamics
-from .params import DEFAULTS, box_size, describe_differences, differing
+from .params import DEFAULTS, describe_differences, differing
+from .scenarios.phases import Phase, Scenario
 from . import runfolder
 from .runfolder import RunFolder, provenance
 from .steady import SteadyState
 
 #: the phase names of the default study (packing, equilibrium=whole_force), for readers of its runs
-PHASES = tuple(ph.name for ph in scenarios.PACKING.phases(DEFAULTS))
+PHASES = tuple(ph.name for ph in scenarios.SCENARIOS["packing"].phases(DEFAULTS))
 
 
 def log(msg: str) -> None:
@@ -43,11 +44,11 @@ def log(msg: str) -> None:
 
 
 class Protocol:
-    """One run of a scenario: `scenario` (a rollpack.scenario.Scenario) or else the one the
+    """One run of a scenario: `scenario` (a rollpack.scenarios.phases.Scenario) or else the one the
     parameter ``scenario`` names."""
     log = staticmethod(log)
 
-    def __init__(self, p: dict, folder: RunFolder, scenario: scenarios.Scenario | None = None):
+    def __init__(self, p: dict, folder: RunFolder, scenario: Scenario | None = None):
         self.p = p
         self.folder = folder
         self.scenario = scenario or scenarios.get(p.get("scenario", DEFAULTS["scenario"]))
@@ -55,7 +56,8 @@ class Protocol:
         self.model = ContactModel.study(b=p["b"], mu=p["mu"], kn=p["kn"], ks=p["ks"],
                                         areal_density=p["areal_density"])
         self.dynamics = Dynamics(dt=p["dt"], gravity=p["gravity"], damping=p["damping"], damp_gravity=False)
-        self.width, self.box_height = box_size(p["n"])
+        #: the box (and base) the scenario builds and its phases use [m], a pure function of the parameters
+        self.geometry = self.scenario.geometry(p)
         self.engine = None
         self.state = dict(phase=self._phases[0].name, phase_t0=0.0, phase_iter0=0, entered=False, history=[],
                           phases={}, wall_seconds=0.0)
@@ -109,7 +111,7 @@ class Protocol:
         """This run's phase names, in order (its scenario's phases for its parameters)."""
         return tuple(ph.name for ph in self._phases)
 
-    def current(self) -> scenarios.Phase:
+    def current(self) -> Phase:
         """The phase the run is in (by the name its state, and so its checkpoint, records)."""
         names = self.phases()
         if self.state["phase"] not in names:

@@ -6,7 +6,7 @@ A phase is steady at simulated time t when, over the trailing window
 * the volume fraction nu varied by less than ``nu_tol`` (max - min),
 * the coordination number Z varied by less than ``z_tol`` (max - min),
 * the kinetic energy per disk at t is below the phase's bound ``ke_ref``
-  (rollpack.scenario.Phase.steady_energy: ``ke_tol * m_mean * g * d_mean``, the energy
+  (rollpack.scenarios.phases.Phase.steady_energy: ``ke_tol * m_mean * g * d_mean``, the energy
   of lifting a mean disk by its own diameter, under gravity; a fraction ke_tol of the
   stored elastic energy in the gravity-free isotropic phase), and
   counting translation of every body and rotation of every disk that touches
@@ -31,7 +31,7 @@ class SteadyState:
     window: float
     nu_tol: float
     z_tol: float
-    ke_ref: float  #: the kinetic-energy bound per disk [J]: the phase's (rollpack.scenario.Phase.steady_energy)
+    ke_ref: float  #: the kinetic-energy bound per disk [J]: the phase's (rollpack.scenarios.phases.Phase.steady_energy)
     samples: list = field(default_factory=list)  #: (t, nu, Z, ke_per_disk)
 
     def add(self, t: float, nu: float, z: float, ke_per_disk: float) -> None:

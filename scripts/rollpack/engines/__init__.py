@@ -25,11 +25,11 @@ An engine is built from the run's :class:`~rollpack.model.ContactModel` and
   reservoir) until released (``blocked=False``, at rest); snapshots say which
   (Snapshot.bodies["blocked"]) and the measures leave them out (rollpack.snapshot);
 * ``set_gravity(g, gx=0)``: gravity [m/s^2] from the next step, g along -y (0: off) and gx
-  along +x (a box tilted by t: g*cos t and g*sin t; rollpack.avalanche);
+  along +x (a box tilted by t: g*cos t and g*sin t; rollpack.scenarios.avalanche);
 * ``set_damp_gravity(on)``: local damping acts on the whole force (True) or spares gravity;
 
 Every one of these is state the checkpoint carries (native bit for bit, YADE in its scene
-and O.tags), so a phase (rollpack.scenario) may use any of them as entry actions: an
+and O.tags), so a phase (rollpack.scenarios) may use any of them as entry actions: an
 isotropic packing is gravity off and a servo on each wall; pluviation is a blocked
 reservoir released a layer at a time.
 * ``run(steps)``, ``iter``, ``time``;
@@ -47,6 +47,8 @@ the protocol in milliseconds, never for results).
 """
 from __future__ import annotations
 
+from .unavailable import EngineUnavailable  # noqa: F401  (raised by the engines, caught by callers)
+
 import os
 
 # Both engines share one OpenMP runtime in a process, and YADE must find it set to one
@@ -59,10 +61,6 @@ ENGINES = ("native", "yade", "standin")
 
 #: the engine-only options each engine accepts (run parameters of the same names)
 OPTIONS = {"native": ("neighbour_skin", "threads", "native_rotation"), "yade": ("verlet_dist",), "standin": ()}
-
-
-class EngineUnavailable(RuntimeError):
-    """The engine cannot be used on this machine (not built, not installed)."""
 
 
 def engine_class(name: str):

@@ -26,7 +26,7 @@ import numpy as np
 from ..export import atomic_write_bytes
 from ..model import CheckpointMismatch, check_record
 from ..snapshot import Snapshot, angle_from_quaternion, contact_columns
-from . import EngineUnavailable
+from .unavailable import EngineUnavailable
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 BUILD = os.path.join(ROOT, "native", "build")

@@ -22,51 +22,19 @@ final state is exported when the last phase ends. The driver, rollpack.protocol,
 any scenario: enter (entry actions, checkpoint), loop (steps, sample, steady test, end
 conditions, progress, periodic checkpoint), end (record, declared export, checkpoint).
 
-Scenarios are found by name in :data:`SCENARIOS` (the run parameter ``scenario``):
-``packing``, the study's, below, ``repose`` (rollpack.repose: a column collapsed into a heap
-on a rough base, for its angle of repose), ``avalanche`` (rollpack.avalanche: a flat layer in a
-box tilted until it avalanches) and ``biaxial`` (rollpack.biaxial). The study's:
-
-    placement -> deposition -> deposition_equilibrium -> [export deposited/]
-              -> compression -> compression_equilibrium -> [export final state]
-
-* deposition: gravity on, the study's local damping (sparing gravity), until steady.
-* *_equilibrium: the same damping made to act on the whole force (dampGravity = True),
-  until steady again. Damping that spares gravity lets a disk rest with its contact
-  forces anywhere in a +-20 % band around its weight (YADE settles near 1.25 m*g), so
-  the floor can carry up to 25 % more than the packing weighs; with the whole force
-  damped, rest means static equilibrium. The exported states are those equilibria.
-  With equilibrium=none (the paper as written) there are no such phases: each state is
-  exported as soon as its phase is steady, damping sparing gravity to the end.
-* method=isotropic replaces the deposition phases: ``isotropic`` (gravity off, a top wall at
-  the placement box's top, servos on all four walls to sigma_iso times each wall's current
-  span, re-targeted after every sample; exported to prepared/ when steady and every wall's
-  stress is on target), then ``settle`` (servos off, walls at rest where they are, top wall
-  removed, gravity on, whole force damped, until steady), then the compression below.
-* method=pluviation replaces the deposition phase by ``pluviation``: every disk blocked where
-  placement put it (a parked reservoir, ids unchanged), then released lowest first, at
-  pluviation_rate [kg/(m*s)] of mass per metre of box width (RainReservoir, after every sample),
-  under the deposition's damping, until the reservoir is empty and the packing steady; then
-  deposition_equilibrium and the compression as for deposition. A rate so high that every disk
-  goes at once is deposition itself.
-* compression: the top wall starts where the highest disk just touches it and is moved
-  by a servo (engine.start_top_servo) that holds the force on it at F = sigma_v*width
-  [N per m of depth], approaching at most servo_speed [m/s]; gravity stays on; until
-  steady and sigma_v within sigma_tol of the target (so too its equilibrium phase).
+Scenarios are found by name in rollpack.scenarios.SCENARIOS (the run parameter
+``scenario``), one module each: packing (the study's), biaxial, repose and avalanche.
 """
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
-from . import engines
-from .measures import box_sample, box_summary, wall_spans, wall_stress
-from .params import mean_disk_area, rain_time as rain_time_of
-from .placement import number_by_column, place_disks
+from ..assembly import mean_disk_area
+from ..measures import box_sample, box_summary, wall_spans, wall_stress
 
 # -- entry actions: each applied once, as its phase begins, to the run (rollpack.protocol.Protocol)
 
@@ -86,24 +54,24 @@ class StartTopServo:
     walls where they are), at most servo_speed [m/s]."""
 
     def apply(self, run) -> None:
-        run.engine.start_top_servo(run.p["sigma_v"] * wall_spans(_now(run))["top"], run.p["servo_speed"])
+        run.engine.start_top_servo(run.p["sigma_v"] * wall_spans(now(run))["top"], run.p["servo_speed"])
 
 
 #: the four walls of the box
 WALLS = ("bottom", "left", "right", "top")
 
 
-def _now(run):
+def now(run):
     """The run's state after its last step, walls and disks without contacts."""
     return run.engine.snapshot(contacts=False)
 
 
 @dataclass(frozen=True)
 class AddBoxTop:
-    """A top wall at the top of the placement box (params.box_size): every disk starts below it."""
+    """A top wall at the top of the placement box (geometry["height"]): every disk starts below it."""
 
     def apply(self, run) -> None:
-        run.engine.add_wall("top", run.box_height)
+        run.engine.add_wall("top", run.geometry["height"])
 
 
 @dataclass(frozen=True)
@@ -119,7 +87,7 @@ class ServoWalls:
     rate_speed: float = 0.0
 
     def apply(self, run, m: dict | None = None) -> None:
-        spans = wall_spans(_now(run))
+        spans = wall_spans(now(run))
         for w in self.walls:
             speed = run.p["servo_speed"]
             if self.rate_speed > 0:
@@ -133,7 +101,7 @@ class StopServos:
     walls: tuple = WALLS
 
     def apply(self, run) -> None:
-        present = _now(run).walls
+        present = now(run).walls
         for w in self.walls:
             if w in present:
                 run.engine.stop_servo(w)
@@ -171,7 +139,7 @@ class ParkReservoir:
     """Every disk blocked where it is (at rest): the reservoir pluviation rains from."""
 
     def apply(self, run) -> None:
-        run.engine.set_blocked(np.arange(_now(run).n_disks))
+        run.engine.set_blocked(np.arange(now(run).n_disks))
 
 
 @dataclass(frozen=True)
@@ -186,7 +154,7 @@ class RainReservoir:
     run releases the very same disks at the same steps."""
 
     def apply(self, run, m: dict | None = None) -> None:
-        s = _now(run)
+        s = now(run)
         blocked = np.asarray(s.bodies["blocked"], dtype=bool)
         if not blocked.any():
             return
@@ -195,7 +163,7 @@ class RainReservoir:
         waiting = np.flatnonzero(blocked)
         order = waiting[np.lexsort((waiting, (s.bodies["y"] - s.bodies["radius"])[waiting]))]
         before = float(np.sum(mass[~blocked])) + np.cumsum(mass[order]) - mass[order]
-        due = order[before <= run.p["pluviation_rate"] * run.width * (elapsed + run.p["sample_interval"])]
+        due = order[before <= run.p["pluviation_rate"] * run.geometry["width"] * (elapsed + run.p["sample_interval"])]
         if len(due):
             run.engine.set_blocked(due, False)
 
@@ -209,7 +177,7 @@ class ReservoirEmpty:
     off = "reservoir not empty"
 
     def holds(self, run, m: dict) -> bool:
-        return not np.asarray(_now(run).bodies["blocked"], dtype=bool).any()
+        return not np.asarray(now(run).bodies["blocked"], dtype=bool).any()
 
 
 @dataclass(frozen=True)
@@ -231,7 +199,7 @@ class WallStressesOnTarget:
 
     def holds(self, run, m: dict) -> bool:
         target, tol = run.p[self.stress], run.p["sigma_tol"]
-        s = _now(run)
+        s = now(run)
         return all(abs(wall_stress(s, w) - target) <= tol * target for w in self.walls)
 
 
@@ -264,17 +232,6 @@ class ContactEnergy:
         return p["ke_tol"] * (p[self.stress] * d_mean) ** 2 / p["kn"]
 
 
-def fall_time(run) -> float:
-    """The time [s] a disk at the top of the box needs to land: sqrt(2H/g)."""
-    return math.sqrt(2 * run.box_height / max(run.p["gravity"], 1e-12))
-
-
-def rain_time(run) -> float:
-    """The time [s] pluviation needs to release every disk (params.rain_time) and the last
-    of them to land (fall_time)."""
-    return rain_time_of(run.p) + fall_time(run)
-
-
 # -- the declarations
 
 
@@ -288,25 +245,6 @@ class Phase:
     lasts_at_least: Callable | None = None  # run -> seconds of simulated time
     steady_energy: Callable = lifting_energy  # run -> the steady test's kinetic-energy bound [J per disk]
     needs_steady: bool = True  # False: the phase ends on its own conditions alone (a shear is never steady)
-
-
-def box_of_disks(run):
-    """Build step: the run's disks placed at random in the box (rollpack.placement), numbered
-    by column, with the bottom, left and right walls; returns the started engine."""
-    p = run.p
-    t0 = time.time()
-    x, y, r = place_disks(p["n"], run.width, run.box_height, p["d_min"], p["d_max"], p["seed"])
-    x, y, r = number_by_column(x, y, r, 2 * p["d_max"])
-    eng = engines.create(p["engine"], run.model, run.dynamics, **engines.engine_options(p["engine"], p))
-    eng.add_disks(x, y, r)
-    eng.add_wall("bottom", 0.0)
-    eng.add_wall("left", 0.0)
-    eng.add_wall("right", run.width)
-    eng.start()
-    filling = float(np.sum(np.pi * r * r)) / (run.width * run.box_height)
-    run.log(f"placed {p['n']} disks in a {run.width * 1e3:.1f} x {run.box_height * 1e3:.1f} mm box "
-            f"(filling {filling:.1%}) in {time.time() - t0:.1f} s")
-    return eng
 
 
 @dataclass(frozen=True)
@@ -326,65 +264,10 @@ class Scenario:
     build: Callable        # run -> started engine
     phases: Callable       # params -> tuple of Phase, in order (names unique)
     smallest: Smallest     # the fewest disks whose run measures anything; params.validate refuses fewer
+    geometry: Callable     # params -> dict [m]: the box (and base) the build and the phases use, a pure
+                           # function of the parameters; the driver keeps it as run.geometry
+    check: Callable        # params -> None, raising ParameterError for what only this scenario knows is
+                           # bad (its geometry, its rates), before anything runs
+    parameters: tuple = ()  # the Params (rollpack.parameter) only this scenario reads; params merges them
     measure: Callable = box_sample     # (run, snapshot) -> history sample (export.HISTORY_COLUMNS)
     summarize: Callable = box_summary  # (run, sample, snapshot) -> the measured summary keys
-    # params -> None, raising params.ParameterError for what only its build knows is bad, before anything
-    # runs; None: params.check_box (the placement box can take the disks)
-    check: Callable | None = None
-
-
-DEPOSITION = Phase("deposition", on_entry=(DampGravity(False),), lasts_at_least=fall_time)
-DEPOSITION_EQUILIBRIUM = Phase("deposition_equilibrium", on_entry=(DampGravity(True),))
-COMPRESSION = Phase("compression", on_entry=(AddTopWall(), StartTopServo(), DampGravity(False)),
-                    until=(SigmaVOnTarget(),))
-COMPRESSION_EQUILIBRIUM = Phase("compression_equilibrium", on_entry=(DampGravity(True),),
-                                until=(SigmaVOnTarget(),))
-
-
-ISOTROPIC = Phase("isotropic", on_entry=(SetGravity(0.0), AddBoxTop(), DampGravity(True), ServoWalls("sigma_iso")),
-                  control=(ServoWalls("sigma_iso"),), until=(WallStressesOnTarget("sigma_iso"),),
-                  export="prepared", steady_energy=ContactEnergy("sigma_iso"))
-SETTLE = Phase("settle", on_entry=(StopServos(), RemoveWall("top"), SetGravity(), DampGravity(True)))
-
-
-PLUVIATION = Phase("pluviation", on_entry=(DampGravity(False), ParkReservoir(), RainReservoir()),
-                   control=(RainReservoir(),), until=(ReservoirEmpty(),), lasts_at_least=rain_time)
-
-
-def packing_phases(p: dict) -> tuple:
-    if p["method"] == "isotropic":
-        if p["equilibrium"] == "none":  # damping spares gravity once it is on
-            return ISOTROPIC, replace(SETTLE, on_entry=SETTLE.on_entry[:-1] + (DampGravity(False),)), COMPRESSION
-        return ISOTROPIC, SETTLE, COMPRESSION, COMPRESSION_EQUILIBRIUM
-    fall = PLUVIATION if p["method"] == "pluviation" else DEPOSITION
-    if p["equilibrium"] == "none":
-        return replace(fall, export="deposited"), COMPRESSION
-    return (fall, replace(DEPOSITION_EQUILIBRIUM, export="deposited"),
-            COMPRESSION, COMPRESSION_EQUILIBRIUM)
-
-
-#: the box of box_size is about 1.5*sqrt(n) mean diameters wide and deposits about 0.7*sqrt(n) deep
-BOX_OF_30 = Smallest(30, "nu, Z and K are averages over the packing, and 30 disks deposit a bed about 8 mean "
-                         "diameters wide and 4 deep, nearly half of it against a wall; fewer are mostly wall")
-PACKING = Scenario("packing", build=box_of_disks, phases=packing_phases, smallest=BOX_OF_30)
-
-#: every scenario a run may name (parameter ``scenario``); register() adds one
-SCENARIOS = {PACKING.name: PACKING}
-
-
-def register(scenario: Scenario) -> Scenario:
-    SCENARIOS[scenario.name] = scenario
-    return scenario
-
-
-def get(name: str) -> Scenario:
-    """The scenario called `name`; KeyError names the known ones."""
-    try:
-        return SCENARIOS[name]
-    except KeyError:
-        raise KeyError(f"{name!r} is not a scenario; known: {', '.join(sorted(SCENARIOS))}") from None
-
-
-# The other experiments declare themselves with register(); imported last, since they build on the
-# declarations above (and import them from this module).
-from . import avalanche, biaxial, repose  # noqa: E402,F401

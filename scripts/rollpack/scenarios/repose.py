@@ -38,7 +38,7 @@ roll away for ever, and the native engine's neighbour grid spans every disk, so 
 for seconds would stretch it over metres. Caught disks stay where they were caught, are counted
 (history ``caught_disks``, summary ``n_caught``, ``caught_ids``) and are not part of the heap.
 
-Parameters only this scenario reads (params.SCENARIO_PARAMS): ``column_width`` [m] (negative: the
+Parameters only this scenario reads (:data:`PARAMETERS`): ``column_width`` [m] (negative: the
 width at which the settled column, at volume fraction COLUMN_NU, stands -column_width times as
 high as wide; default -2) and ``base_length`` [m] (negative: that multiple of the shortest base
 accepted; default -1). A base shorter than column_width + H/tan(MIN_REPOSE_DEG), H the column's
@@ -55,23 +55,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import engines
-from . import snapshot as snap
-from .params import ParameterError, mean_disk_area
-from .placement import number_by_column, place_disks
-from .scenario import DampGravity, Phase, RemoveWall, Scenario, Smallest, lifting_energy, register
+from .. import snapshot as snap
+from ..assembly import mean_disk_area
+from ..parameter import Param, ParameterError
+from .base import BASE_GAP, COLUMN_NU, PLACEMENT_FILLING, base_energy, base_row, disks_on_base, fill_time
+from .phases import DampGravity, Phase, RemoveWall, Scenario, Smallest
 
-#: volume fraction assumed for the settled column when sizing it (the study's deposits: 0.77 to 0.84)
-COLUMN_NU = 0.8
-#: filling of the box the column is placed in: the packing's (0.46), which random addition reaches quickly
-PLACEMENT_FILLING = 0.46
 #: the smallest angle of repose [deg] the base must hold a heap of (frictionless disks go below it)
 MIN_REPOSE_DEG = 10.0
-#: gap between neighbouring base disks, in units of d_min: far too narrow for a disk, wide enough that
-#: the blocked disks never overlap (no contact, no force between two parts of the boundary)
-BASE_GAP = 1e-6
-#: the base's diameters come from a random stream of their own, (seed, BASE_STREAM)
-BASE_STREAM = 1
 
 
 def column_geometry(p: dict) -> dict:
@@ -105,21 +96,6 @@ def check(p: dict) -> None:
                              f"height/tan {MIN_REPOSE_DEG:g} deg); lengthen the base or narrow the column")
 
 
-def base_row(p: dict, length: float) -> tuple[np.ndarray, np.ndarray]:
-    """The rough base (module docstring): centres x and radii r [m] of disks side by side from x = 0,
-    BASE_GAP*d_min apart, diameters uniform in [d_min, d_max] from the stream (seed, BASE_STREAM), up to
-    the first disk that reaches `length` [m]. Their centres are at y = r (bottoms on y = 0)."""
-    gap = BASE_GAP * p["d_min"]
-    rng = np.random.default_rng([p["seed"], BASE_STREAM])
-    r = 0.5 * rng.uniform(p["d_min"], p["d_max"], size=int(length / p["d_min"]) + 2)
-    x = np.empty(len(r))
-    x[0] = gap + r[0]
-    for k in range(1, len(r)):
-        x[k] = x[k - 1] + r[k - 1] + gap + r[k]
-    last = int(np.argmax(x + r >= length))  # the first disk that reaches the base's length
-    return x[:last + 1], r[:last + 1]
-
-
 def layout(p: dict) -> dict:
     """The base and the gate, a pure function of the parameters (the build, the controls and the
     steady bound all read it, before and after a resume): the base disks' centres x, y and radii r
@@ -138,37 +114,14 @@ def layout(p: dict) -> dict:
                 placement_height=max(area / (PLACEMENT_FILLING * gate), 2 * p["d_max"]))
 
 
-def _layout(run) -> dict:
-    if getattr(run, "_repose_layout", None) is None:
-        run._repose_layout = layout(run.p)
-    return run._repose_layout
-
-
 def heap_of_disks(run):
     """Build step: the base (blocked), the column above it, the left wall and the gate; returns the
     started engine."""
-    p, lay = run.p, _layout(run)
+    p, lay = run.p, run.geometry
     t0 = time.time()
     eng = disks_on_base(run, lay, lay["gate_x"], lay["under_column_top"], lay["gate_x"])
     run.log(f"placed {p['n']} disks in a {lay['gate_x'] * 1e3:.1f} x {lay['placement_height'] * 1e3:.1f} mm column "
             f"on a base of {len(lay['r'])} disks, {lay['base_end_x'] * 1e3:.1f} mm long, in {time.time() - t0:.1f} s")
-    return eng
-
-
-def disks_on_base(run, lay: dict, width: float, above: float, right_wall: float):
-    """The started engine of a build on a rough base: the run's n disks placed at random (the packing's
-    placement, numbered by column) in a box `width` [m] wide and lay["placement_height"] high whose
-    bottom is at y = `above` [m], then the base's disks (lay's x, y, r: ids n..), blocked; a left
-    wall at x = 0 and a right one at `right_wall` [m]."""
-    p = run.p
-    x, y, r = place_disks(p["n"], width, lay["placement_height"], p["d_min"], p["d_max"], p["seed"])
-    x, y, r = number_by_column(x, y, r, 2 * p["d_max"])
-    eng = engines.create(p["engine"], run.model, run.dynamics, **engines.engine_options(p["engine"], p))
-    eng.add_disks(np.concatenate([x, lay["x"]]), np.concatenate([y + above, lay["y"]]), np.concatenate([r, lay["r"]]))
-    eng.add_wall("left", 0.0)
-    eng.add_wall("right", right_wall)
-    eng.start()
-    eng.set_blocked(np.arange(p["n"], p["n"] + len(lay["r"])))
     return eng
 
 
@@ -198,7 +151,7 @@ class CatchStrays:
     disks are the engine's blocked flags (checkpointed), so a resumed run catches the same disks."""
 
     def apply(self, run, m: dict | None = None) -> None:
-        lay, b = _layout(run), run.engine.snapshot(contacts=False).bodies
+        lay, b = run.geometry, run.engine.snapshot(contacts=False).bodies
         off = (b["x"] > lay["base_end_x"]) | (b["y"] < lay["base_lowest_centre"])
         stray = np.flatnonzero(off & ~np.asarray(b["blocked"], dtype=bool))
         if len(stray):
@@ -213,20 +166,7 @@ class RecordColumn:
     def apply(self, run) -> None:
         s = run.engine.snapshot(contacts=False)
         left, right, _, top = _extent(run, s)
-        run.state["column"] = dict(height=top - _layout(run)["base_top"], width=right - left)
-
-
-def heap_energy(run) -> float:
-    """The steady test's kinetic-energy bound [J per disk]: lifting_energy, scaled by n/(n + base).
-    The driver divides the motion energy by every disk, the base's included; the base never moves,
-    so without the scaling a longer base would make the same heap look stiller."""
-    n = run.p["n"]
-    return lifting_energy(run) * n / (n + len(_layout(run)["r"]))
-
-
-def fill_time(run) -> float:
-    """The time [s] a disk at the top of the placement box needs to land: sqrt(2H/g)."""
-    return math.sqrt(2 * _layout(run)["placement_height"] / max(run.p["gravity"], 1e-12))
+        run.state["column"] = dict(height=top - run.geometry["base_top"], width=right - left)
 
 
 def collapse_time(run) -> float:
@@ -250,7 +190,7 @@ def heap_sample(run, s) -> dict:
 
 def heap_summary(run, m: dict, s) -> dict:
     """The measured part of the summary of an exported state (the column, or the heap)."""
-    lay, n = _layout(run), run.p["n"]
+    lay, n = run.geometry, run.p["n"]
     left, right, bottom, top = _extent(run, s)
     caught = _caught(run, s)
     column = run.state.get("column")
@@ -269,13 +209,13 @@ def heap_summary(run, m: dict, s) -> dict:
                                          "end); rattler-free Z is post-processing's")
 
 
-FILL = Phase("fill", on_entry=(DampGravity(False),), lasts_at_least=fill_time, steady_energy=heap_energy)
+FILL = Phase("fill", on_entry=(DampGravity(False),), lasts_at_least=fill_time, steady_energy=base_energy)
 FILL_EQUILIBRIUM = Phase("fill_equilibrium", on_entry=(DampGravity(True),), export="column",
-                         steady_energy=heap_energy)
+                         steady_energy=base_energy)
 COLLAPSE = Phase("collapse", on_entry=(RecordColumn(), RemoveWall("right"), DampGravity(False)),
-                 control=(CatchStrays(),), lasts_at_least=collapse_time, steady_energy=heap_energy)
+                 control=(CatchStrays(),), lasts_at_least=collapse_time, steady_energy=base_energy)
 COLLAPSE_EQUILIBRIUM = Phase("collapse_equilibrium", on_entry=(DampGravity(True),), control=(CatchStrays(),),
-                             steady_energy=heap_energy)
+                             steady_energy=base_energy)
 
 
 def repose_phases(p: dict) -> tuple:
@@ -287,5 +227,12 @@ def repose_phases(p: dict) -> tuple:
 #: a heap of 30 disks at 20 deg stands about 3 mean diameters high
 SMALLEST = Smallest(30, "the angle is a line fit to the heap's free surface, and 30 disks make a heap about 3 "
                         "mean diameters high, the fewest whose slope spans more than one grain")
-REPOSE = register(Scenario("repose", build=heap_of_disks, phases=repose_phases, measure=heap_sample, smallest=SMALLEST,
-                           summarize=heap_summary, check=check))
+PARAMETERS = (
+    Param("column_width", -2.0, "m", "width of the column the heap collapses from; negative: the width at which "
+          "the settled column stands -column_width times as high as it is wide", "must be nonzero",
+          lambda p: p["column_width"] != 0),
+    Param("base_length", -1.0, "m", "length of the rough base the heap spreads on; negative: that multiple of the "
+          "shortest base accepted (column_geometry)", "must be nonzero", lambda p: p["base_length"] != 0),
+)
+REPOSE = Scenario("repose", build=heap_of_disks, phases=repose_phases, smallest=SMALLEST, geometry=layout,
+                  check=check, parameters=PARAMETERS, measure=heap_sample, summarize=heap_summary)

@@ -11,7 +11,7 @@ box frame.
 
 What is built (:func:`layer_of_disks`), SI units:
 
-* **the base**: repose's rough base (rollpack.repose.base_row: blocked disks side by side) across
+* **the base**: repose's rough base (rollpack.scenarios.base.base_row: blocked disks side by side) across
   the whole floor, from the left wall at x = 0 to the right wall just beyond its last disk. A
   frictionless flat floor (the engines' walls) would let the whole layer slide at any tilt;
 * **the layer**: the run's n disks placed at random (rollpack.placement, the packing's placement,
@@ -46,7 +46,7 @@ run reads what the engine has) and ``surface_angle_deg`` (:func:`surface_angle`:
 two-window estimate, the end condition's); post-processing takes the avalanche angle from them,
 and fits the surface at rest itself (postproc/avalanche.py).
 
-Parameters only this scenario reads (params.SCENARIO_PARAMS): ``tilt_rate`` [deg/s] (default 10:
+Parameters only this scenario reads (:data:`PARAMETERS`): ``tilt_rate`` [deg/s] (default 10:
 the tilt moves by 0.1 deg in the time sqrt(d/g) ~ 0.01 s a disk needs to fall its own diameter,
 quasi-static), ``layer_aspect`` (box width over layer height, default 4) and ``avalanche_drop``
 [deg] (default 1).
@@ -59,10 +59,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import snapshot as snap
-from .params import ParameterError, mean_disk_area
-from .repose import BASE_GAP, COLUMN_NU, PLACEMENT_FILLING, base_row, disks_on_base
-from .scenario import DampGravity, Phase, Scenario, Smallest, lifting_energy, register
+from .. import snapshot as snap
+from ..assembly import mean_disk_area
+from ..parameter import Param, ParameterError
+from .base import BASE_GAP, COLUMN_NU, PLACEMENT_FILLING, base_energy, base_row, disks_on_base, fill_time
+from .phases import DampGravity, Phase, Scenario, Smallest
 
 #: the steepest tilt [deg] the tilt phase must be able to reach within max_phase_time
 TILT_REACH_DEG = 45.0
@@ -122,15 +123,9 @@ def layout(p: dict) -> dict:
                 placement_height=max(area / (PLACEMENT_FILLING * right), 2 * p["d_max"]))
 
 
-def _layout(run) -> dict:
-    if getattr(run, "_avalanche_layout", None) is None:
-        run._avalanche_layout = layout(run.p)
-    return run._avalanche_layout
-
-
 def layer_of_disks(run):
     """Build step: the base (blocked), the layer's disks above it, the two walls; the started engine."""
-    p, lay = run.p, _layout(run)
+    p, lay = run.p, run.geometry
     t0 = time.time()
     # every layer disk above every base disk
     eng = disks_on_base(run, lay, lay["right_x"], lay["base_highest"], lay["right_x"])
@@ -165,7 +160,7 @@ class RecordLayer:
     def apply(self, run) -> None:
         s = run.engine.snapshot(contacts=False)
         b, h = s.bodies, _layer(run, s)
-        run.state["layer"] = dict(height=float(np.max((b["y"] + b["radius"])[h])) - _layout(run)["base_top"])
+        run.state["layer"] = dict(height=float(np.max((b["y"] + b["radius"])[h])) - run.geometry["base_top"])
 
 
 def _layer(run, s) -> np.ndarray:
@@ -182,7 +177,7 @@ def surface_angle(run, s) -> float:
     which is all the end condition needs."""
     b, h = s.bodies, _layer(run, s)
     x, top = b["x"][h], (b["y"] + b["radius"])[h]
-    d, width = run.p["d_max"], _layout(run)["right_x"]
+    d, width = run.p["d_max"], run.geometry["right_x"]
     col = np.floor(x / d).astype(np.int64)
     lowest = int(col.min())
     highest = np.full(int(col.max()) - lowest + 1, -np.inf)
@@ -211,17 +206,6 @@ class Avalanched:
         return math.isfinite(steepest) and steepest - m["surface_angle_deg"] > run.p["avalanche_drop"]
 
 
-def layer_energy(run) -> float:
-    """The steady test's bound [J per disk]: lifting_energy scaled by n/(n + base), as repose's."""
-    n = run.p["n"]
-    return lifting_energy(run) * n / (n + len(_layout(run)["r"]))
-
-
-def fill_time(run) -> float:
-    """The time [s] a disk at the top of the placement box needs to land: sqrt(2H/g)."""
-    return math.sqrt(2 * _layout(run)["placement_height"] / max(run.p["gravity"], 1e-12))
-
-
 def layer_sample(run, s) -> dict:
     """One history sample: the layer's volume fraction over its bounding box (a proxy for the steady
     test, as repose's), Z, kinetic energy [J] (the blocked base is at rest), unbalanced force with
@@ -240,7 +224,7 @@ def layer_sample(run, s) -> dict:
 
 def layer_summary(run, m: dict, s) -> dict:
     """The measured part of the summary of an exported state (the flat layer, or the avalanched one)."""
-    lay, n = _layout(run), run.p["n"]
+    lay, n = run.geometry, run.p["n"]
     layer = run.state.get("layer")
     return dict(n_particles=s.n_disks, n_layer=n, n_base=len(lay["r"]), base_ids=list(range(n, n + len(lay["r"]))),
                 box_width=lay["right_x"], base_top_y=lay["base_top"], tilt_deg=tilt_deg(s),
@@ -251,12 +235,12 @@ def layer_summary(run, m: dict, s) -> dict:
                                      "not a packing fraction")
 
 
-FILL = Phase("fill", on_entry=(DampGravity(False),), lasts_at_least=fill_time, steady_energy=layer_energy)
-FILL_EQUILIBRIUM = Phase("fill_equilibrium", on_entry=(DampGravity(True),), export="layer", steady_energy=layer_energy)
+FILL = Phase("fill", on_entry=(DampGravity(False),), lasts_at_least=fill_time, steady_energy=base_energy)
+FILL_EQUILIBRIUM = Phase("fill_equilibrium", on_entry=(DampGravity(True),), export="layer", steady_energy=base_energy)
 TILT = Phase("tilt", on_entry=(RecordLayer(), DampGravity(True)), control=(TiltGravity(),), until=(Avalanched(),),
-             needs_steady=False, steady_energy=layer_energy)
-AVALANCHE = Phase("avalanche", on_entry=(DampGravity(False),), steady_energy=layer_energy)
-AVALANCHE_EQUILIBRIUM = Phase("avalanche_equilibrium", on_entry=(DampGravity(True),), steady_energy=layer_energy)
+             needs_steady=False, steady_energy=base_energy)
+AVALANCHE = Phase("avalanche", on_entry=(DampGravity(False),), steady_energy=base_energy)
+AVALANCHE_EQUILIBRIUM = Phase("avalanche_equilibrium", on_entry=(DampGravity(True),), steady_energy=base_energy)
 
 
 def avalanche_phases(p: dict) -> tuple:
@@ -266,5 +250,13 @@ def avalanche_phases(p: dict) -> tuple:
     return FILL, FILL_EQUILIBRIUM, TILT, AVALANCHE, AVALANCHE_EQUILIBRIUM
 
 
-AVALANCHE_SCENARIO = register(Scenario("avalanche", build=layer_of_disks, phases=avalanche_phases, smallest=SMALLEST,
-                                       measure=layer_sample, summarize=layer_summary, check=check))
+PARAMETERS = (
+    Param("tilt_rate", 10.0, "deg/s", "how fast the box tilts", "must be > 0 [deg/s]", lambda p: p["tilt_rate"] > 0),
+    Param("layer_aspect", 4.0, "-", "box width over the settled layer's height", "must be > 0",
+          lambda p: p["layer_aspect"] > 0),
+    Param("avalanche_drop", 1.0, "deg", "the tilt ends (the layer has avalanched) when its surface's angle to the "
+          "horizontal is this far below the steepest it stood at", "must be > 0 [deg]",
+          lambda p: p["avalanche_drop"] > 0),
+)
+AVALANCHE = Scenario("avalanche", build=layer_of_disks, phases=avalanche_phases, smallest=SMALLEST, geometry=layout,
+                     check=check, parameters=PARAMETERS, measure=layer_sample, summarize=layer_summary)

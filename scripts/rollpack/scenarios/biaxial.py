@@ -28,8 +28,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from . import scenario as sc
-from .measures import box_extent, box_sample, box_summary
+from ..measures import box_extent, box_sample, box_summary
+from ..parameter import Param, ParameterError
+from .packing import METHOD_PARAMETERS, box_geometry, box_of_disks, packing_phases
+from .packing import check as check_preparation
+from .phases import (AddTopWall, ContactEnergy, DampGravity, Phase, Scenario, ServoWalls, SetGravity, Smallest,
+                     StopServos, WallStressesOnTarget, now)
 
 #: the walls servoed to the confining stress in consolidation, and in shear
 CONSOLIDATED_WALLS = ("left", "right", "top")
@@ -45,8 +49,8 @@ class AddTopWallIfNone:
     """A top wall where the highest disk's top just touches it, unless the box has one."""
 
     def apply(self, run) -> None:
-        if "top" not in sc._now(run).walls:
-            sc.AddTopWall().apply(run)
+        if "top" not in now(run).walls:
+            AddTopWall().apply(run)
 
 
 @dataclass(frozen=True)
@@ -56,7 +60,7 @@ class StartShear:
     strain_rate*H0 [m/s]."""
 
     def apply(self, run) -> None:
-        width, height, _ = box_extent(sc._now(run))
+        width, height, _ = box_extent(now(run))
         run.state["shear_reference"] = dict(width=width, height=height, time=run.engine.time)
         run.engine.set_wall_velocity("top", -run.p["strain_rate"] * height)
 
@@ -100,24 +104,24 @@ def shear_summary(run, m: dict, s) -> dict:
     return out
 
 
-CONSOLIDATION = sc.Phase(
+CONSOLIDATION = Phase(
     "consolidation",
-    on_entry=(sc.StopServos(), sc.SetGravity(0.0), AddTopWallIfNone(), sc.DampGravity(True),
-              sc.ServoWalls("sigma_confining", CONSOLIDATED_WALLS)),
-    control=(sc.ServoWalls("sigma_confining", CONSOLIDATED_WALLS),),
-    until=(sc.WallStressesOnTarget("sigma_confining", CONSOLIDATED_WALLS),),
-    export="consolidated", steady_energy=sc.ContactEnergy("sigma_confining"))
-SHEAR = sc.Phase(
-    "shear", on_entry=(sc.StopServos(("top",)), sc.ServoWalls("sigma_confining", SIDE_WALLS, SERVO_RATE_SPEED),
+    on_entry=(StopServos(), SetGravity(0.0), AddTopWallIfNone(), DampGravity(True),
+              ServoWalls("sigma_confining", CONSOLIDATED_WALLS)),
+    control=(ServoWalls("sigma_confining", CONSOLIDATED_WALLS),),
+    until=(WallStressesOnTarget("sigma_confining", CONSOLIDATED_WALLS),),
+    export="consolidated", steady_energy=ContactEnergy("sigma_confining"))
+SHEAR = Phase(
+    "shear", on_entry=(StopServos(("top",)), ServoWalls("sigma_confining", SIDE_WALLS, SERVO_RATE_SPEED),
                        StartShear()),
-    control=(sc.ServoWalls("sigma_confining", SIDE_WALLS, SERVO_RATE_SPEED),), until=(AxialStrainReached(),),
-    needs_steady=False, steady_energy=sc.ContactEnergy("sigma_confining"))
+    control=(ServoWalls("sigma_confining", SIDE_WALLS, SERVO_RATE_SPEED),), until=(AxialStrainReached(),),
+    needs_steady=False, steady_energy=ContactEnergy("sigma_confining"))
 
 
 def biaxial_phases(p: dict) -> tuple:
     """The method's preparation (packing's phases up to its first export), then consolidation and shear."""
     prep = []
-    for ph in sc.packing_phases(dict(p, equilibrium="whole_force")):
+    for ph in packing_phases(dict(p, equilibrium="whole_force")):
         prep.append(ph)
         if ph.export:
             break
@@ -125,8 +129,39 @@ def biaxial_phases(p: dict) -> tuple:
 
 
 #: the deposited sample is about 0.7*sqrt(n) mean diameters high and 1.5*sqrt(n) wide (packing's box)
-SMALLEST = sc.Smallest(100, "sin(phi) is the stress ratio of a sample sheared between walls, and 100 disks make a "
+SMALLEST = Smallest(100, "sin(phi) is the stress ratio of a sample sheared between walls, and 100 disks make a "
                             "sample about 7 mean diameters high and 15 wide; in a smaller one a few grains and "
                             "the walls carry the shear, not a granular assembly")
-BIAXIAL = sc.register(sc.Scenario("biaxial", build=sc.box_of_disks, phases=biaxial_phases, smallest=SMALLEST,
-                                  measure=shear_sample, summarize=shear_summary))
+#: the largest inertial number a biaxial shear may start with: quasi-static below it
+INERTIAL_NUMBER_MAX = 1.0e-3
+
+PARAMETERS = METHOD_PARAMETERS + (
+    Param("sigma_confining", 1.0e5, "N/m", "confining stress sigma_3 of the side walls", "must be > 0",
+          lambda p: p["sigma_confining"] > 0),
+    Param("strain_rate", 1.0, "1/s", "axial strain rate of the shear (inertial number about 1.5e-4)", "must be > 0",
+          lambda p: p["strain_rate"] > 0),
+    Param("axial_strain_max", 0.3, "-", "axial strain at which the shear ends", "must lie in (0, 0.9)",
+          lambda p: 0 < p["axial_strain_max"] < 0.9),
+)
+
+
+def check(p: dict) -> None:
+    """The preparation's checks (packing's), then a shear that is quasi-static and ends in time."""
+    check_preparation(p)
+    d_mean = 0.5 * (p["d_min"] + p["d_max"])
+    inertial = p["strain_rate"] * d_mean * math.sqrt(p["areal_density"] / p["sigma_confining"])
+    if inertial > INERTIAL_NUMBER_MAX:
+        raise ParameterError(f"parameter strain_rate={p['strain_rate']!r} shears at an inertial number "
+                             f"{inertial:.2g} > {INERTIAL_NUMBER_MAX:g} (strain_rate*d_mean*sqrt(areal_density/"
+                             f"sigma_confining)): not quasi-static; lower it below "
+                             f"{p['strain_rate'] * INERTIAL_NUMBER_MAX / inertial:.3g} 1/s")
+    if p["axial_strain_max"] / p["strain_rate"] >= p["max_phase_time"]:
+        raise ParameterError(f"parameter strain_rate={p['strain_rate']!r} takes "
+                             f"{p['axial_strain_max'] / p['strain_rate']:.3g} s to reach axial_strain_max="
+                             f"{p['axial_strain_max']!r}, beyond max_phase_time={p['max_phase_time']!r} s; "
+                             f"raise the rate or max_phase_time")
+
+
+BIAXIAL = Scenario("biaxial", build=box_of_disks, phases=biaxial_phases, smallest=SMALLEST,
+                      geometry=box_geometry, check=check, parameters=PARAMETERS,
+                      measure=shear_sample, summarize=shear_summary)
