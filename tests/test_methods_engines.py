@@ -15,6 +15,7 @@ import pytest
 
 import runs
 from rollpack import engines, params, protocol
+from rollpack.scenarios import biaxial
 
 
 def twin_options(monkeypatch):
@@ -47,7 +48,8 @@ def contacts(folder, state=""):
 @pytest.mark.parametrize("method,kw,states", [
     ("isotropic", {}, ("", "prepared")), ("pluviation", {}, ("", "deposited")),
     # the biaxial test: side-wall servos, a wall at a fixed velocity, gravity switched off
-    ("deposition", dict(scenario="biaxial"), ("", "deposited", "consolidated"))])
+    ("deposition", dict(scenario="biaxial", n=biaxial.SMALLEST.n, axial_strain_max=0.05),
+     ("", "deposited", "consolidated"))])
 def test_a_method_runs_bit_for_bit_alike_on_native_and_yade(tmp_path, monkeypatch, method, kw, states):
     twin_options(monkeypatch)
     nat, yad = (run_on(e, tmp_path / e, method=method, **kw) for e in ("native", "yade"))

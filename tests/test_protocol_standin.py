@@ -12,7 +12,7 @@ import pytest
 from rollpack import params, protocol, snapshot
 from rollpack.engines.standin import StandInEngine
 from rollpack.model import CheckpointMismatch, ContactModel, Dynamics
-from rollpack.runfolder import RunFolder
+from rollpack.runfolder import OtherParameters, RunFolder
 from runs import standin_params as run_params, straight_run, summary as read_summary
 
 FILES = ("particles.csv", "contacts.csv", "walls.csv", "history.csv", "summary.json")
@@ -162,7 +162,8 @@ def test_checkpoint_of_another_engine_is_refused(tmp_path):
     with pytest.raises(CheckpointMismatch, match="engine yade"):
         protocol.Protocol(p, RunFolder(str(out))).resume(legacy, scene)
     # main_run refuses it earlier still: the recorded parameters name another engine
-    assert protocol.main_run(other, str(out)) == 2
+    with pytest.raises(OtherParameters, match=r"engine='standin' \(asked 'native'\)"):
+        protocol.main_run(other, str(out))
     # and the stand-in refuses a scene that is not its own
     fake = tmp_path / "scene.standin.json"
     with open(scene) as f:
@@ -227,7 +228,8 @@ def test_a_checkpoint_from_before_a_new_parameter_resumes_as_its_default(tmp_pat
     q = stopped_after_deposition(tmp_path / "third")
     with open(os.path.join(str(tmp_path / "third"), "checkpoint", "state.json")) as f:
         assert json.load(f)["params"]["equilibrium"] == "whole_force"
-    assert protocol.main_run(dict(q, equilibrium="none"), str(tmp_path / "third")) == 2
+    with pytest.raises(OtherParameters, match=r"equilibrium='whole_force' \(asked 'none'\)"):
+        protocol.main_run(dict(q, equilibrium="none"), str(tmp_path / "third"))
 
 
 def test_the_revision_is_marked_modified_by_code_changes_not_by_published_results(tmp_path):

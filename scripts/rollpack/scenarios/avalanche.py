@@ -239,15 +239,15 @@ FILL = Phase("fill", on_entry=(DampGravity(False),), lasts_at_least=fill_time, s
 FILL_EQUILIBRIUM = Phase("fill_equilibrium", on_entry=(DampGravity(True),), export="layer", steady_energy=base_energy)
 TILT = Phase("tilt", on_entry=(RecordLayer(), DampGravity(True)), control=(TiltGravity(),), until=(Avalanched(),),
              needs_steady=False, steady_energy=base_energy)
-AVALANCHE = Phase("avalanche", on_entry=(DampGravity(False),), steady_energy=base_energy)
+FLOW = Phase("avalanche", on_entry=(DampGravity(False),), steady_energy=base_energy)
 AVALANCHE_EQUILIBRIUM = Phase("avalanche_equilibrium", on_entry=(DampGravity(True),), steady_energy=base_energy)
 
 
 def avalanche_phases(p: dict) -> tuple:
     if p["equilibrium"] == "none":
         return (replace(FILL, export="layer"), replace(TILT, on_entry=(RecordLayer(), DampGravity(False))),
-                AVALANCHE)
-    return FILL, FILL_EQUILIBRIUM, TILT, AVALANCHE, AVALANCHE_EQUILIBRIUM
+                FLOW)
+    return FILL, FILL_EQUILIBRIUM, TILT, FLOW, AVALANCHE_EQUILIBRIUM
 
 
 PARAMETERS = (
