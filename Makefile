@@ -22,10 +22,12 @@ JOBS    ?= $(shell nproc)
 # pytest-xdist workers of `make test` (tests/conftest.py keeps each test file on one worker)
 TEST_JOBS ?= 2
 
-.PHONY: setup setup-yade test run pack analyze sweep sweep-slurm paper seeds methods biaxial repose size plateau choices frictionless bench bench-quick clean help
+.PHONY: setup setup-yade test run pack analyze sweep sweep-slurm paper seeds methods biaxial biaxial-damping repose repose-damping
+.PHONY: repose-d0.2 size plateau choices demo frictionless validation validation-engines validation-methods
+.PHONY: validation-scenarios validation-repose bench bench-quick clean help
 
 help:
-	@echo "make setup | setup-yade | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | methods | biaxial | repose | size | plateau | choices | bench | bench-quick"
+	@echo "make setup | setup-yade | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | methods | biaxial | biaxial-damping | repose | repose-damping | repose-d0.2 | size | plateau | choices | demo | frictionless | validation | validation-engines | validation-methods | validation-scenarios | validation-repose | bench | bench-quick"
 
 # install whichever of the Debian packages $(1) are missing, with apt-get as root or through sudo
 define apt_install
@@ -100,80 +102,129 @@ sweep-slurm: setup $(TABLE_SETUP)
 
 # The study's sweeps: run a table into runs/<name>/ (interrupted, it resumes where it stopped: run
 # it again), then publish its small outputs (each run's summary.json and analysis.json, the
-# aggregated tables, comparison.md, figures) in docs/<name>/ (docs/<name>-<engine>/ for an engine
-# other than native), the sweep's status kept. Publishing works on a sweep in progress too, and
-# rows published there already are not run again (a fresh checkout resumes from what was committed).
-# $(3): more options of postproc publish.
-docs_of = docs/$(1)$(if $(filter-out native,$(ENGINE)),-$(ENGINE))
+# aggregated tables, comparison.md, figures) in results/<name>/ (results/<name>/<engine>/ for an
+# engine other than native), the sweep's status kept. Each such target writes that one folder, whose
+# README.md names the target. Publishing works on a sweep in progress too, and rows published there
+# already are not run again (a fresh checkout resumes from what was committed). A folder below
+# another one that holds its own summary.csv (a variant, another engine) is a study of its own: the
+# outer one's tables leave it out. $(3): more options of postproc publish; $(4): the folder, when
+# it is not `results_of` $(2) (a table whose rows name their engine publishes in one folder).
+results_of = results/$(1)$(if $(filter-out native,$(ENGINE)),/$(ENGINE))
 define study
 	@$(PY) scripts/sweep.py $(1) runs/$(2) --jobs $(JOBS) --engine $(ENGINE) \
-	  --published $(call docs_of,$(2)); status=$$?; \
-	$(PY) -m postproc publish runs/$(2) $(call docs_of,$(2)) $(3) || exit 1; \
+	  --published $(or $(4),$(call results_of,$(2))); status=$$?; \
+	$(PY) -m postproc publish runs/$(2) $(or $(4),$(call results_of,$(2))) $(3) || exit 1; \
 	exit $$status
 endef
 
 # the study at full size: 21 runs of 19,186 disks (params/paper.table); its figures and
-# comparison.md beside the seed scatter of docs/seeds/ once that is published
+# comparison.md beside the seed scatter of results/seeds/ once that is published
 paper: setup $(YADE_SETUP)
-	$(call study,params/paper.table,paper,$(if $(wildcard docs/seeds/summary.csv),--reference docs/seeds))
+	$(call study,params/paper.table,paper,$(if $(wildcard results/seeds/summary.csv),--reference results/seeds))
 
 # the study's 21 points over 3 seeds at 2,000 disks, for error bars (params/seeds.table)
 seeds: setup $(YADE_SETUP)
 	$(call study,params/seeds.table,seeds)
 
-# the study under two more packing methods, beside docs/seeds/ (deposition): its 21 points over 3 seeds at
-# 2,000 disks by isotropic compression and by pluviation (params/methods-isotropic.table,
+# the study under two more packing methods, beside results/seeds/ (deposition): its 21 points over 3 seeds
+# at 2,000 disks by isotropic compression and by pluviation (params/methods-isotropic.table,
 # params/methods-pluviation.table; about 2 and 3.5 min a row on one core), and the rain's rate at one
-# point (params/methods-rate.table); then docs/methods/comparison.md and its figures, from the
-# published files alone. Each sweep resumes where it stopped; rows published already are not run again.
+# point (params/methods-rate.table), in results/methods/{isotropic,pluviation,rate}/; then
+# results/methods/comparison.md and its figures, from the published files alone. Each sweep resumes
+# where it stopped; rows published already are not run again.
+METHODS_OUT = $(call results_of,methods)
 methods: setup $(YADE_SETUP)
-	$(call study,params/methods-isotropic.table,methods/isotropic)
-	$(call study,params/methods-pluviation.table,methods/pluviation)
-	$(call study,params/methods-rate.table,methods/rate)
-	$(PY) -m postproc methods docs/methods --method deposition=docs/seeds --method isotropic=docs/methods/isotropic \
-	  --method pluviation=docs/methods/pluviation --rate docs/methods/rate
+	$(call study,params/methods-isotropic.table,methods/isotropic,,$(METHODS_OUT)/isotropic)
+	$(call study,params/methods-pluviation.table,methods/pluviation,,$(METHODS_OUT)/pluviation)
+	$(call study,params/methods-rate.table,methods/rate,,$(METHODS_OUT)/rate)
+	$(PY) -m postproc methods $(METHODS_OUT) --method deposition=$(call results_of,seeds) \
+	  --method isotropic=$(METHODS_OUT)/isotropic --method pluviation=$(METHODS_OUT)/pluviation \
+	  --rate $(METHODS_OUT)/rate
 
 # biaxial tests of deposited samples (params/biaxial.table: mu in {0.08, 0.36, 0.70} x b in {0, 0.02, 0.05, 0.10,
 # 0.15} and (0.5, 0), 3 seeds, 2,000 disks; about 3 min a row on one core): the strength against b for each mu,
-# and Jaky's 1 - sin(phi) beside docs/seeds/' K of the same samples, in docs/biaxial/
+# and Jaky's 1 - sin(phi) beside results/seeds/' K of the same samples, in results/biaxial/
 biaxial: setup $(YADE_SETUP)
-	$(call study,params/biaxial.table,biaxial,$(if $(wildcard docs/seeds/summary.csv),--reference docs/seeds) \
-	  $(if $(wildcard docs/paper/summary.csv),--full-size docs/paper))
+	$(call study,params/biaxial.table,biaxial,$(if $(wildcard results/seeds/summary.csv),--reference results/seeds) \
+	  $(if $(wildcard results/paper/summary.csv),--full-size results/paper))
 
-# the angle of repose (params/repose.table: the same 16 points as biaxial, 3 seeds, 1,000 disks, damping 0.02), in
-# docs/repose/, and how it depends on the damping (params/repose-damping.table), in docs/repose-damping/
+# does the local damping move a biaxial test's strength? 300 disks at (b, mu) = (0, 0.5) under damping 0.05,
+# 3 seeds (params/biaxial-damping.table; under a minute a row), in results/biaxial/damping/
+biaxial-damping: setup $(YADE_SETUP)
+	$(call study,params/biaxial-damping.table,biaxial/damping,,$(call results_of,biaxial)/damping)
+
+# the angle of repose (params/repose.table: the same 16 points as biaxial, 3 seeds, 1,000 disks, damping 0.02),
+# in results/repose/
 repose: setup $(YADE_SETUP)
-	$(call study,params/repose-damping.table,repose-damping)
 	$(call study,params/repose.table,repose)
 
+# how the angle of repose depends on the damping (params/repose-damping.table: 3 points x 4 dampings x 3 seeds,
+# 200 disks, a minute a row), in results/repose/damping/
+repose-damping: setup $(YADE_SETUP)
+	$(call study,params/repose-damping.table,repose/damping,,$(call results_of,repose)/damping)
+
+# heaps under the study's damping 0.2, kept for reference (params/repose-d0.2.table: 4 rows of 1,000 disks at
+# mu = 0.08, whose collapse phases time out creeping), in results/repose/d0.2/
+repose-d0.2: setup $(YADE_SETUP)
+	$(call study,params/repose-d0.2.table,repose/d0.2,,$(call results_of,repose)/d0.2)
+
 # one (b, mu) at 1,000 to 19,186 disks, over seeds (params/size.table), with the full-size seed 1
-# of docs/paper/ when it is there
+# of results/paper/ when it is there
 size: setup $(YADE_SETUP)
 	$(call study,params/size.table,size)
-	$(PY) -m postproc size docs/size docs/size $(if $(wildcard docs/paper/summary.csv),docs/paper)
+	$(PY) -m postproc size $(call results_of,size) $(call results_of,size) \
+	  $(if $(wildcard results/paper/summary.csv),results/paper)
 
 # the mu = 0.08 plateau, (b, mu) = (0.15, 0.08), over 3 seeds at full size (params/plateau.table;
-# seed 1 is docs/paper/'s row) against its 3 seeds at 2,000 disks (docs/seeds/)
+# seed 1 is results/paper/'s row) against its 3 seeds at 2,000 disks (results/seeds/)
 plateau: setup $(YADE_SETUP)
 	$(call study,params/plateau.table,plateau)
-	$(PY) -m postproc size --b 0.15 --mu 0.08 docs/plateau docs/plateau $(wildcard docs/seeds docs/paper)
+	$(PY) -m postproc size --b 0.15 --mu 0.08 $(call results_of,plateau) $(call results_of,plateau) \
+	  $(wildcard results/seeds results/paper)
 
-# the protocol's open choices, one at a time, against docs/seeds/'s runs (params/choices.table)
+# the protocol's open choices, one at a time, against results/seeds/'s runs (params/choices.table)
 choices: setup $(YADE_SETUP)
 	$(call study,params/choices.table,choices)
-	$(PY) -m postproc choices docs/choices docs/choices $(if $(wildcard docs/seeds/summary.csv),docs/seeds)
+	$(PY) -m postproc choices $(call results_of,choices) $(call results_of,choices) \
+	  $(if $(wildcard results/seeds/summary.csv),results/seeds)
+
+# the study's 7 b x 3 mu at 250 disks, one seed (params/demo.table; about 15 min on 2 cores, 2-3 h on YADE):
+# the small box the README's first figures show (those committed are YADE's: make demo ENGINE=yade)
+demo: setup $(YADE_SETUP)
+	$(call study,params/demo.table,demo)
+
+# the engines against each other (every table names each row's engine, so they need YADE whatever
+# ENGINE is), each in results/validation/<what>/ with compare-engines.md, the engines' means over
+# seeds point by point: over the whole protocol (params/validation.table: native angle, native
+# quaternion and YADE, 5 seeds x 2 points, 500 disks; about 2 min a native row and 25 min a YADE
+# one), the packing methods (params/validation-methods.table), the biaxial test and the heap
+# (params/validation-scenarios.table), the heap under the repose study's damping
+# (params/validation-repose.table). `make validation` makes the four.
+define validation_of
+	$(call study,params/$(2).table,validation/$(1),,results/validation/$(1))
+	$(PY) -m postproc compare-engines results/validation/$(1) --out results/validation/$(1)/compare-engines.md
+endef
+validation-engines: setup-yade
+	$(call validation_of,engines,validation)
+validation-methods: setup-yade
+	$(call validation_of,methods,validation-methods)
+validation-scenarios: setup-yade
+	$(call validation_of,scenarios,validation-scenarios)
+validation-repose: setup-yade
+	$(call validation_of,repose,validation-repose)
+validation: validation-engines validation-methods validation-scenarios validation-repose
 
 # the frictionless limit (mu = 0, b = 0): 2,000 disks, seed 7, its energies at every history sample
 # (bench/energy_budget.py --samples-only, about 10 min), and 300 disks with every force's work
 # booked step by step (about 2 min, a Python call per step; an interrupted budget run starts
 # again); their small outputs (summaries, analyses, the budgets and their figures) in
-# docs/frictionless/ and docs/frictionless/books-300/
-FRICTIONLESS := runs/frictionless
+# results/frictionless/ and results/frictionless/books-300/ (results/frictionless/<engine>/... on another engine)
+FRICTIONLESS = runs/frictionless$(if $(filter-out native,$(ENGINE)),/$(ENGINE))
 frictionless: setup $(YADE_SETUP)
 	$(PY) bench/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=2000 seed=7 dt=1e-6 out=$(FRICTIONLESS)/n2000 --samples-only
 	$(PY) bench/energy_budget.py engine=$(ENGINE) b=0 mu=0 n=300 seed=7 dt=1e-6 out=$(FRICTIONLESS)/books-300
-	$(call publish_budget,$(FRICTIONLESS)/n2000,docs/frictionless)
-	$(call publish_budget,$(FRICTIONLESS)/books-300,docs/frictionless/books-300)
+	$(call publish_budget,$(FRICTIONLESS)/n2000,$(call results_of,frictionless))
+	$(call publish_budget,$(FRICTIONLESS)/books-300,$(call results_of,frictionless)/books-300)
 
 # a budget run's small outputs, $(1) -> $(2)
 define publish_budget

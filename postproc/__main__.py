@@ -96,11 +96,11 @@ def _parser() -> argparse.ArgumentParser:
     ch.add_argument("dirs", nargs="+", metavar="DIR")
     for sp in (g, pb):
         sp.add_argument("--reference", metavar="DIR",
-                        help="another sweep (runs or published, e.g. docs/seeds): its seed "
+                        help="another sweep (runs or published, e.g. results/seeds): its seed "
                              "scatter per (μ, b) drawn behind the ν, Z, K, A figures and "
                              "compared point by point in comparison.md")
         sp.add_argument("--full-size", metavar="DIR",
-                        help="a biaxial sweep only: a full-size packing sweep (e.g. docs/paper) whose K is "
+                        help="a biaxial sweep only: a full-size packing sweep (e.g. results/paper) whose K is "
                              "set beside Jaky's K0 = 1 - sin(phi) too (jaky_full_size.csv)")
     c = sub.add_parser("compare-engines", help="compare two engines over seeds",
                        description="Group the runs below DIR by (b, mu) and engine and compare the "

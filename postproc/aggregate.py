@@ -78,14 +78,18 @@ def _state(folder: Path):
 
 def find_runs(sweep_dir) -> list[Path]:
     """Run folders below ``sweep_dir`` (itself included), sorted by path: folders holding a final
-    state, not a run's intermediate ones (an unfinished run's prepared/ is not a run)."""
+    state, not a run's intermediate ones (an unfinished run's prepared/ is not a run), nor those
+    of another study inside this one's folder (below a summary.csv of its own)."""
     sweep = Path(sweep_dir)
     if not sweep.is_dir():
         raise PostprocError(f"{sweep}: sweep folder not found")
     runs = []
     for root, dirs, files in os.walk(sweep):
+        # a folder below holding its own summary.csv is a study of its own (a variant or another
+        # engine published inside its study's folder: results/repose/damping/, results/paper/yade/)
         dirs[:] = sorted(d for d in dirs
-                         if d not in (analyze.DEPOSITED_DIR, analyze.FIGURES_DIR))
+                         if d not in (analyze.DEPOSITED_DIR, analyze.FIGURES_DIR)
+                         and not os.path.isfile(os.path.join(root, d, "summary.csv")))
         if io.SUMMARY in files and (io.CONTACTS in files or analyze.ANALYSIS_FILE in files):
             # a run's subfolders are its own intermediate states (deposited/, prepared/, ...), not runs
             dirs[:] = []

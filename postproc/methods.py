@@ -2,7 +2,7 @@
 
 ``python3 -m postproc methods OUT_DIR --method LABEL=DIR ... [--rate DIR]`` reads the runs below
 each DIR (``LABEL`` names the method, the first one is the reference, e.g.
-``deposition=docs/seeds``), and writes
+``deposition=results/seeds``), and writes
 
 * ``OUT_DIR/summary_methods.csv``: per method, μ and b, the mean, sample std and count of ν, Z
   (rattlers excluded), K, A and the width of P(f_n) over seeds;

@@ -66,7 +66,7 @@ def by_size(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-SMALL_BOX = 2000  #: the box size_fit.csv reports the line's shift for (docs/seeds' size)
+SMALL_BOX = 2000  #: the box size_fit.csv reports the line's shift for (results/seeds' size)
 
 
 def wall_layer_fit(runs: pd.DataFrame) -> pd.DataFrame:

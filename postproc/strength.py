@@ -8,9 +8,9 @@ writes, from each run's analysis.json (postproc.biaxial's keys) alone:
 * ``summary_grouped.csv``: their mean, sample std and count per (μ, b);
 * ``comparison.md``: the strength table, whether sin φ grows with b at each μ (the slope test of
   aggregate's trends), and, given a reference sweep of the packing study (``--reference``, e.g.
-  docs/seeds), Jaky's K₀ = 1 − sin φ beside the K that sweep measures at the same (μ, b), for the
+  results/seeds), Jaky's K₀ = 1 − sin φ beside the K that sweep measures at the same (μ, b), for the
   peak and for the critical-state φ, with the difference in units of its standard error; and given
-  a full-size packing sweep too (``--full-size``, e.g. docs/paper: one seed a point), its K beside
+  a full-size packing sweep too (``--full-size``, e.g. results/paper: one seed a point), its K beside
   the same K₀ (``jaky_full_size.csv``);
 * ``figures/sin_phi_vs_b.png`` and ``figures/jaky.png``.
 """

@@ -159,10 +159,11 @@ def test_the_default_scenario_keeps_row_names_and_another_one_names_its_rows(mon
     monkeypatch.setitem(scenario.SCENARIOS, "other", scenario.PACKING)
     assert params.row_name(dict(b=0.1, scenario="other")) == "b=0.1_mu=0.36_n=19186_seed=1_scenario=other"
     # every published row of every committed table is still found under the name its table gives it
-    # (docs/validation names its folders otherwise: by engine variant)
+    # (params/<study>-<variant>.table publishes in results/<study>/<variant>/; tests/test_results_layout.py
+    # checks every study target's table against its folder)
     checked = 0
     for table in sorted(f for f in os.listdir(os.path.join(runs.ROOT, "params")) if f.endswith(".table")):
-        docs = os.path.join(runs.ROOT, "docs", table[:-len(".table")])
+        docs = os.path.join(runs.ROOT, "results", *table[:-len(".table")].split("-"))
         published = {d for d in (os.listdir(docs) if os.path.isdir(docs) else [])
                      if d.startswith("b=") and os.path.exists(os.path.join(docs, d, "summary.json"))}
         names = {sw.row_name(row, "native") for row in sw.read_table(os.path.join(runs.ROOT, "params", table)).rows}

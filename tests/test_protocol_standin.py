@@ -235,16 +235,18 @@ def test_the_revision_is_marked_modified_by_code_changes_not_by_published_result
     from rollpack.runfolder import revision
     git = lambda *a: subprocess.run(["git", "-C", str(tmp_path), *a], check=True, capture_output=True)
     git("init", "-q")
+    (tmp_path / "results" / "paper").mkdir(parents=True)
     (tmp_path / "docs").mkdir()
-    for f in ("docs/summary.csv", "law.py"):
+    for f in ("results/paper/summary.csv", "docs/manual.md", "law.py"):
         (tmp_path / f).write_text("a\n")
     git("add", ".")
     git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "c")
     head = subprocess.run(["git", "-C", str(tmp_path), "rev-parse", "HEAD"], capture_output=True,
                           text=True).stdout.strip()
     assert revision(str(tmp_path)) == head
-    (tmp_path / "docs" / "summary.csv").write_text("b\n")  # a sweep publishing its rows
-    (tmp_path / "docs" / "new.md").write_text("untracked\n")
+    (tmp_path / "results" / "paper" / "summary.csv").write_text("b\n")  # a sweep publishing its rows
+    (tmp_path / "results" / "new.md").write_text("untracked\n")
+    (tmp_path / "docs" / "manual.md").write_text("b\n")  # prose, not code
     assert revision(str(tmp_path)) == head
     (tmp_path / "law.py").write_text("b\n")
     assert revision(str(tmp_path)) == head + "+modified"

@@ -106,7 +106,7 @@ def test_disks_that_rolled_out_alone_far_past_the_toe_are_not_part_of_the_slope(
     disks that rolled out alone, as high as the lower part of the window: the fit ends where the
     slope does (the first point below the window, or an empty column), so the stack is not a
     point of it and the angle is the heap's. Without that end, the stack alone pulls the line
-    to a few degrees (a heap of docs/repose did just that, at 3.9 deg)."""
+    to a few degrees (a heap of results/repose did just that, at 3.9 deg)."""
     x, y, r, (x0, x1) = synthetic_heap(14.0, seed=4, height=0.02, tail=0.01)
     h_stack = 0.25 * 0.02  # inside the window: 15-85 % of the crest's height
     rs = 0.5 * D_MAX

@@ -160,13 +160,13 @@ def test_a_signal_stops_the_running_rows_and_says_how_to_resume(tmp_path):
 
 
 def test_a_fresh_checkout_resumes_from_the_published_rows(tmp_path):
-    """What `make paper` does across sessions: runs/ is gone, docs/ holds the published rows;
+    """What `make paper` does across sessions: runs/ is gone, results/ holds the published rows;
     only the rows missing there run, and publishing adds them beside the old ones."""
     table = two_rows(tmp_path)
     first = tmp_path / "first"
     r = sweep(table, first, "--jobs", "2", "--no-aggregate")
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    docs = tmp_path / "docs"
+    docs = tmp_path / "results" / "paper"
     gone = "b=0.1_mu=0.36_n=30_seed=1_dt=1e-06"
     import shutil
     shutil.rmtree(first / gone)  # as if this row had not finished before the machine stopped

@@ -91,12 +91,13 @@ class RunFolder:
 
 def revision(root: str = ROOT) -> str:
     """rollpack's git revision now (``+modified`` with uncommitted changes to tracked files outside
-    docs/: docs/ holds published results, which sweeps rewrite while they run, not code)."""
+    results/ and docs/: results/ holds published study outputs, which sweeps rewrite while they run,
+    and docs/ prose, neither of them code)."""
     try:
         rev = subprocess.run(["git", "-C", root, "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=10).stdout.strip() or "unknown"
         dirty = subprocess.run(["git", "-C", root, "status", "--porcelain", "--untracked-files=no", "--",
-                                ".", ":(exclude)docs"],
+                                ".", ":(exclude)results", ":(exclude)docs"],
                                capture_output=True, text=True, timeout=10).stdout.strip()
         if dirty and rev != "unknown":
             rev += "+modified"
