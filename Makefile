@@ -188,7 +188,7 @@ choices: setup $(YADE_SETUP)
 	$(PY) -m postproc choices $(call results_of,choices) $(call results_of,choices) \
 	  $(if $(wildcard results/seeds/summary.csv),results/seeds)
 
-# the study's 7 b x 3 mu at 250 disks, one seed (params/demo.table; about 15 min on 2 cores, 2-3 h on YADE):
+# the study's 7 b x 3 mu at 250 disks, one seed (params/demo.table; about 15 min on 2 cores):
 # the small box the README's first figures show (those committed are YADE's: make demo ENGINE=yade)
 demo: setup $(YADE_SETUP)
 	$(call study,params/demo.table,demo)
