@@ -23,11 +23,11 @@ JOBS    ?= $(shell nproc)
 TEST_JOBS ?= 2
 
 .PHONY: setup setup-yade test run pack analyze sweep sweep-slurm paper seeds methods biaxial biaxial-damping repose repose-damping
-.PHONY: repose-d0.2 size plateau choices demo frictionless validation validation-engines validation-methods
+.PHONY: repose-d0.2 size plateau choices demo figures frictionless validation validation-engines validation-methods
 .PHONY: validation-scenarios validation-repose bench bench-quick clean help
 
 help:
-	@echo "make setup | setup-yade | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | methods | biaxial | biaxial-damping | repose | repose-damping | repose-d0.2 | size | plateau | choices | demo | frictionless | validation | validation-engines | validation-methods | validation-scenarios | validation-repose | bench | bench-quick"
+	@echo "make setup | setup-yade | test | run | pack B= MU= N= SEED= OUT= | sweep TABLE= | paper | seeds | methods | biaxial | biaxial-damping | repose | repose-damping | repose-d0.2 | size | plateau | choices | demo | figures | frictionless | validation | validation-engines | validation-methods | validation-scenarios | validation-repose | bench | bench-quick"
 
 # install whichever of the Debian packages $(1) are missing, with apt-get as root or through sudo
 define apt_install
@@ -192,6 +192,17 @@ choices: setup $(YADE_SETUP)
 # the small box the README's first figures show (those committed are YADE's: make demo ENGINE=yade)
 demo: setup $(YADE_SETUP)
 	$(call study,params/demo.table,demo)
+
+# the README's figures of single runs, in results/figures/: make run's run (runs/small/) and one 200-disk heap
+# under the study's damping (runs/heap/; 15 s), each one's own figures copied
+FIGURE_RUNS := packing history contact_fabric fn_vs_theta fn_distribution
+figures: setup $(YADE_SETUP)
+	$(MAKE) --no-print-directory run ENGINE=$(ENGINE)
+	$(PY) scripts/run.py engine=$(ENGINE) scenario=repose n=200 b=0.1 mu=0.36 seed=3 dt=1e-6 out=runs/heap
+	$(PY) -m postproc analyze runs/heap
+	@mkdir -p results/figures
+	for f in $(FIGURE_RUNS); do cp $(OUT)/figures/$$f.png results/figures/run_$$f.png || exit 1; done
+	cp runs/heap/figures/heap.png results/figures/repose_heap.png
 
 # the engines against each other (every table names each row's engine, so they need YADE whatever
 # ENGINE is), each in results/validation/<what>/ with compare-engines.md, the engines' means over

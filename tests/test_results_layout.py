@@ -24,8 +24,10 @@ STUDY_TARGETS = ("paper", "seeds", "methods", "biaxial", "biaxial-damping", "rep
                  "validation-scenarios", "validation-repose")
 #: targets whose folder holds no published row: make demo's rows were run before rows were published
 #: (results/demo/yade/ keeps only its comparison.md and figures); make frictionless copies two runs'
-#: budgets, it aggregates nothing
-NO_ROWS = ("demo", "frictionless")
+#: budgets and make figures two runs' figures, they aggregate nothing
+NO_ROWS = ("demo", "frictionless", "figures")
+#: the folder of a target that publishes no sweep
+COPIES_INTO = {"frictionless": "results/frictionless", "figures": "results/figures"}
 
 
 def make_commands(target: str) -> tuple[list, list]:
@@ -110,8 +112,8 @@ def test_a_folder_named_otherwise_is_not_found_published(tmp_path):
 def test_each_study_folder_has_a_readme_naming_the_target_that_makes_it(target):
     sweeps, commands = make_commands(target)
     folders = {p for _, _, p in sweeps} | set(written(commands))
-    if target == "frictionless":
-        folders = {"results/frictionless"}
+    if target in COPIES_INTO:
+        folders = {COPIES_INTO[target]}
     assert folders and all(f.startswith("results/") for f in folders), folders
     for f in folders:
         readme = os.path.join(runs.ROOT, f, "README.md")
