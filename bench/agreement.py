@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """How closely the engines agree: the numbers behind docs/validation.md.
 
-    /usr/bin/python3 bench/agreement.py [--protocol runs/validation] [--out docs/validation.md]
+    /usr/bin/python3 bench/agreement.py [--protocol results/validation/engines] [--out docs/validation.md]
 
 1. Step by step, on the 40-disk collapsing heap of tests/test_engines_agree.py: the native
    engine (quaternion rotation) against YADE in sorted order over 200,000 steps (the largest
@@ -9,8 +9,8 @@
    mid-collapse state reached bit for bit, YADE in its own storage order and the native engine
    with angle rotation, each against the native quaternion reference, 1 to 1e5 steps on.
 2. The whole protocol: `python3 -m postproc compare-engines` on a folder of runs of both
-   engines over seeds (params/validation.table, run with `make sweep
-   TABLE=params/validation.table SWEEP=runs/validation`).
+   engines over seeds (params/validation.table: `make validation-engines` runs it and publishes
+   results/validation/engines/, the default).
 About 5 minutes for part 1 on one core.
 """
 import argparse
@@ -83,7 +83,7 @@ def growth(tmp):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--protocol", default=os.path.join(ROOT, "runs", "validation"))
+    ap.add_argument("--protocol", default=os.path.join(ROOT, "results", "validation", "engines"))
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "validation.md"))
     a = ap.parse_args(argv)
     import tempfile
