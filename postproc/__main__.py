@@ -7,7 +7,6 @@ Exit status: 0 on success, 2 on bad input or usage (message on stderr as
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 from .errors import PostprocError
@@ -128,10 +127,6 @@ def _pairs(text: str):
     return pairs
 
 
-def _fmt(x):
-    return "nan" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.4g}"
-
-
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -167,22 +162,12 @@ def main(argv=None) -> int:
                   f"{args.sweep_dir}, {res['n_runs']} aggregated")
             return 0
         if args.command == "analyze":
-            from .analyze import analyze_run
+            from .analyze import analyze_run, describe
 
             for run in args.run_dirs:
                 a = analyze_run(run, figures=not args.no_figures,
                                 deposited=not args.no_deposited)
-                if a.get("scenario") == "repose":
-                    print(f"{run}: repose angle {_fmt(a['repose_angle_deg'])} "
-                          f"+- {_fmt(a['repose_angle_stderr_deg'])} deg ({a['repose_fit_points']} points)")
-                    continue
-                if a.get("scenario") == "avalanche":
-                    print(f"{run}: avalanche angle {_fmt(a['avalanche_angle_deg'])} deg, rest angle "
-                          f"{_fmt(a['rest_angle_deg'])} +- {_fmt(a['rest_angle_stderr_deg'])} deg")
-                    continue
-                print(f"{run}: nu={_fmt(a['volume_fraction'])} Z={_fmt(a['coordination_number'])} "
-                      f"K={_fmt(a['K'])} A={_fmt(a['A'])} a_c={_fmt(a['fabric_anisotropy'])}"
-                      + (" (+deposited)" if "deposited" in a else ""))
+                print(f"{run}: {describe(a)}")
         else:
             from .aggregate import aggregate
 

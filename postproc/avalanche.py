@@ -39,6 +39,8 @@ from .repose import BASE, FREE, MIN_POINTS, draw_disks, free_surface
 #: the part of the box's width left out of the rest-angle fit next to each wall
 WALL_MARGIN = 0.1
 FIGURE = "avalanche"
+#: keys every tilted box's analysis.json holds
+KEYS = ("avalanche_angle_deg", "rest_angle_deg", "rest_angle_stderr_deg", "surface")
 
 
 def onset(history: pd.DataFrame, drop: float) -> dict:
@@ -130,20 +132,35 @@ def compute(particles: pd.DataFrame, summary: dict, history: pd.DataFrame,
     return out
 
 
-def analyze_run(run_dir, figures: bool = True) -> dict:
-    """``analysis.json`` (and ``figures/avalanche.png``) of an avalanche run folder; returns it."""
-    from .analyze import ANALYSIS_FILE, ANALYSIS_VERSION, FIGURES_DIR
+def analyze_run(run_dir, figures: bool = True, deposited: bool = False) -> dict:
+    """``analysis.json`` (and ``figures/avalanche.png``) of an avalanche run folder; returns it.
+    ``deposited``: the layer before the tilt (layer/) is read for its surface, never analysed alone."""
     run = Path(run_dir)
     summary = io.read_json(run / io.SUMMARY)
     particles = io.read_particles(run / io.PARTICLES)
-    history = pd.read_csv(run / "history.csv")
-    layer = run / "layer" / io.PARTICLES
+    history = pd.read_csv(run / io.HISTORY)
+    layer = run / io.LAYER_DIR / io.PARTICLES
     initial = io.read_particles(layer) if layer.exists() else None
-    analysis = dict(compute(particles, summary, history, initial), postproc_version=ANALYSIS_VERSION)
-    io.write_json(run / ANALYSIS_FILE, analysis)
+    analysis = dict(compute(particles, summary, history, initial), postproc_version=io.ANALYSIS_VERSION)
+    io.write_json(run / io.ANALYSIS, analysis)
     if figures:
-        avalanche_figure(particles, summary, history, analysis, run / FIGURES_DIR / FIGURE)
+        avalanche_figure(particles, summary, history, analysis, run / io.FIGURES_DIR / FIGURE)
     return analysis
+
+
+def is_fresh(run_dir) -> bool:
+    """True if the tilted box's ``analysis.json`` is newer than its inputs and holds its angles."""
+    return io.analysis_is_fresh(run_dir, KEYS)
+
+
+def describe(a: dict) -> str:
+    """One line of what the analysis found, for the command line."""
+    return (f"avalanche angle {_fmt(a['avalanche_angle_deg'])} deg, rest angle "
+            f"{_fmt(a['rest_angle_deg'])} +- {_fmt(a['rest_angle_stderr_deg'])} deg")
+
+
+def _fmt(x):
+    return "nan" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.4g}"
 
 
 def avalanche_figure(particles, summary: dict, history: pd.DataFrame, analysis: dict, stem, formats=("png",)):

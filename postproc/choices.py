@@ -3,7 +3,7 @@ against the runs that do not.
 
 ``python3 -m postproc choices OUT_DIR DIR [DIR...]`` gathers the runs below the DIRs (with
 exports or published), reads each one's protocol parameters from its ``summary.json`` and names
-its *variant* by those of :data:`CHOICES` that differ from rollpack's defaults (``servo_speed=0.01``,
+its *variant* by those of :data:`CHOICES` that differ from the study's protocol (``servo_speed=0.01``,
 ``equilibrium=none``, ...; ``defaults`` when none does). Runs are grouped by (n, b, μ); in each
 group every variant is set beside ``defaults``: mean ± standard error over seeds of ν, Z
 (rattlers excluded), K and A, the difference, and how likely seed scatter alone is to give it.
@@ -28,23 +28,20 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from . import io
-from .aggregate import collect_good, seed_stats, welch_p
+from . import io, recorded
 from .errors import PostprocError
+from .runs import collect_good
+from .stats import MEASURES, seed_stats, welch_p
 
-#: the protocol choices the paper leaves open, with rollpack's defaults (scripts/rollpack/params.py)
-CHOICES = {"servo_speed": 0.05, "steady_window": 0.04, "nu_tol": 1e-3, "z_tol": 0.02,
-           "ke_tol": 1e-4, "sigma_tol": 0.01, "equilibrium": "whole_force", "dt": 5e-7,
-           "damping": 0.2}
-MEASURES = (("volume_fraction", "ν", 4), ("coordination_number", "Z", 3), ("K", "K", 3),
-            ("A", "A", 3))
+#: the protocol choices the paper leaves open, and the values of the study's protocol
+CHOICES = recorded.STUDY_PROTOCOL
 DEFAULT_VARIANT = "defaults"
 
 
 def variant_of(summary: dict) -> str:
     parts = []
     for key, default in CHOICES.items():
-        value = summary.get(key, default)
+        value = recorded.get(summary, key)
         same = (value == default if isinstance(default, str)
                 else isinstance(value, (int, float)) and math.isclose(value, default, rel_tol=1e-9))
         if not same:
@@ -154,6 +151,6 @@ def choices_study(out_dir, dirs) -> pd.DataFrame:
         print("postproc: note: every run has the default protocol; nothing to compare",
               file=sys.stderr)
     out = Path(out_dir)
-    io.write_csv(out / "choices.csv", table)
-    io.write_text(out / "choices.md", markdown(table))
+    io.write_csv(out / io.CHOICES_CSV, table)
+    io.write_text(out / io.CHOICES_MD, markdown(table))
     return table

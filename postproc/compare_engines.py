@@ -15,9 +15,9 @@ import math
 from pathlib import Path
 
 from . import io
-from .aggregate import KIND_COLUMNS, collect, seed_stats, with_kind
+from .runs import collect
+from .stats import KIND_COLUMNS, MEASURES, seed_stats, with_kind
 
-MEASURES = (("volume_fraction", "ν"), ("coordination_number", "Z"), ("K", "K"), ("A", "A"))
 #: what is compared for each scenario (the packing's measures for any other)
 SCENARIO_MEASURES = {"biaxial": (("sin_phi_peak", "sin φ peak"), ("sin_phi_cs", "sin φ cs"),
                                  ("volume_fraction_cs", "ν cs")),
@@ -30,7 +30,7 @@ def compare(sweep_dir) -> tuple[list[dict], str]:
     runs, analyses = collect(sweep, run_figures=False)
     runs = with_kind(runs[runs["error"] == ""]).copy()
     # the scenarios' own measures live in analysis.json only; a heap's analysis names no engine variant
-    for col, _ in [m for ms in SCENARIO_MEASURES.values() for m in ms]:
+    for col, *_ in [m for ms in SCENARIO_MEASURES.values() for m in ms]:
         runs[col] = [io.as_float(analyses.get(r, {}).get(col)) for r in runs["run"]]
     runs["engine_variant"] = runs["engine_variant"].fillna(runs["engine"])
     variants = sorted(runs["engine_variant"].dropna().unique())
@@ -46,7 +46,7 @@ def compare(sweep_dir) -> tuple[list[dict], str]:
     for (scenario, method, b, mu), g in runs.groupby([*KIND_COLUMNS, "b", "mu"]):
         kind = {"scenario": scenario, "method": method}
         front = "".join(f"{kind[k]} | " for k in shown)
-        for col, label in SCENARIO_MEASURES.get(scenario, MEASURES):
+        for col, label, *_ in SCENARIO_MEASURES.get(scenario, MEASURES):
             stats = {}
             for e in variants:
                 stats[e] = seed_stats(g.loc[g["engine_variant"] == e, col])

@@ -8,7 +8,7 @@ each run's analysis.json (postproc.repose's keys) alone:
   fitted, the heap's height, the disks caught past the base, whether the base held the heap);
 * ``summary_grouped.csv``: the angle's mean, sample std and count per (μ, b), and the mean of the
   fits' own standard errors (how much of the scatter over seeds a single fit already explains);
-* ``comparison.md``: the table, whether the angle grows with b at each μ (aggregate's slope test),
+* ``comparison.md``: the table, whether the angle grows with b at each μ (postproc.stats.trend),
   and the published value it can be set beside;
 * ``figures/repose_vs_b.png``.
 """
@@ -19,12 +19,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import io
-from .aggregate import COMPARISON_MD, GROUPED_CSV, SUMMARY_CSV, _trend
+from . import io, recorded
 from .errors import PostprocError
-
-#: the local damping of a run whose summary.json does not name it: the study's
-DAMPING_UNRECORDED = 0.2
+from .stats import trend
 #: per-run keys of postproc.repose carried into summary.csv
 KEYS = ("repose_angle_deg", "repose_angle_stderr_deg", "repose_fit_points", "repose_fit_r2", "heap_height",
         "toe_x", "n_caught", "heap_held")
@@ -39,14 +36,14 @@ def heap_runs(runs: pd.DataFrame, analyses: dict) -> pd.DataFrame:
         a = analyses.get(r["run"], {})
         rows.append({"run": r["run"], "b": r["b"], "mu": r["mu"], "seed": r["seed"], "n": r["n"],
                      # the local damping the heap came to rest under (a run parameter; the study's 0.2 if unrecorded)
-                     "damping": r.get("damping", DAMPING_UNRECORDED), **{k: a.get(k) for k in KEYS},
+                     "damping": r.get("damping", recorded.UNRECORDED["damping"]), **{k: a.get(k) for k in KEYS},
                      # where the base ends [m] (summary.json): a heap not held either reached it or only
                      # lost a few disks that rolled off it
                      "base_end_x": r.get("base_end_x")})
     t = pd.DataFrame(rows)
     for k in KEYS[:-1] + ("damping", "base_end_x"):
         t[k] = pd.to_numeric(t[k], errors="coerce")
-    t["damping"] = t["damping"].fillna(DAMPING_UNRECORDED)
+    t["damping"] = t["damping"].fillna(recorded.UNRECORDED["damping"])
     return t
 
 
@@ -108,7 +105,7 @@ def markdown(t: pd.DataFrame, g: pd.DataFrame) -> str:
             lines.append(f"| {r['mu']:g} | {r['b']:g} | {int(r['runs'])} | {r['slope']:+.1f} ± {r['slope_stderr']:.1f} "
                          f"| {r['angle_undamped']:.1f} ± {r['angle_undamped_stderr']:.1f} |")
     else:
-        verdict, detail = _trend(g.rename(columns={"repose_angle_deg_mean": "angle_mean"}), "angle", +1)
+        verdict, detail = trend(g.rename(columns={"repose_angle_deg_mean": "angle_mean"}), "angle", +1)
         lines += ["", "## Does the angle grow with b?", "", f"{verdict} — {detail}"]
     lines += ["", "## Published values", ""]
     for (mu, b), deg in PUBLISHED.items():
@@ -136,9 +133,9 @@ def markdown(t: pd.DataFrame, g: pd.DataFrame) -> str:
 
 def _write(sweep: Path, runs: pd.DataFrame, t: pd.DataFrame, g: pd.DataFrame, md: str, figs: list) -> dict:
     """summary.csv, summary_grouped.csv and comparison.md of a sweep of angles; aggregate's result."""
-    io.write_csv(sweep / SUMMARY_CSV, t)
-    io.write_csv(sweep / GROUPED_CSV, g)
-    io.write_text(sweep / COMPARISON_MD, md)
+    io.write_csv(sweep / io.SUMMARY_CSV, t)
+    io.write_csv(sweep / io.GROUPED_CSV, g)
+    io.write_text(sweep / io.COMPARISON_MD, md)
     return {"runs": t, "groups": g, "figures": figs, "n_runs": len(t), "n_skipped": int((runs["error"] != "").sum())}
 
 
@@ -149,9 +146,9 @@ def aggregate_heaps(sweep: Path, runs: pd.DataFrame, analyses: dict, formats=("p
     g = grouped(t)
     from . import figures
     if "damping" in _by(t):
-        figs = figures.repose_vs_damping(t, damping_fits(t), PUBLISHED, sweep / "figures" / "repose_vs_damping", formats)
+        figs = figures.repose_vs_damping(t, damping_fits(t), PUBLISHED, sweep / io.FIGURES_DIR / "repose_vs_damping", formats)
     else:
-        figs = figures.repose_vs_b(g, PUBLISHED, sweep / "figures" / "repose_vs_b", formats)
+        figs = figures.repose_vs_b(g, PUBLISHED, sweep / io.FIGURES_DIR / "repose_vs_b", formats)
     return _write(sweep, runs, t, g, markdown(t, g), figs)
 
 
@@ -202,7 +199,7 @@ def avalanche_markdown(t: pd.DataFrame, g: pd.DataFrame) -> str:
                      f"{_pm(r['rest_angle_deg_mean'], r['rest_angle_deg_std'])} | "
                      f"{_pm(r['avalanche_drop_deg_mean'], r['avalanche_drop_deg_std'])} | "
                      f"{r['rest_angle_stderr_deg_mean']:.1f} |")
-    verdict, detail = _trend(g.rename(columns={"avalanche_angle_deg_mean": "angle_mean"}), "angle", +1)
+    verdict, detail = trend(g.rename(columns={"avalanche_angle_deg_mean": "angle_mean"}), "angle", +1)
     lines += ["", "## Does the avalanche angle grow with b?", "", f"{verdict} — {detail}", "", "## Published values", ""]
     for (mu, b), deg in PUBLISHED_AVALANCHE.items():
         m = g[np.isclose(g["mu"], mu) & np.isclose(g["b"], b)]
@@ -223,5 +220,5 @@ def aggregate_avalanches(sweep: Path, runs: pd.DataFrame, analyses: dict, format
         raise PostprocError(f"{sweep}: no tilted box could be analysed")
     g = avalanche_grouped(t)
     from . import figures
-    figs = figures.avalanche_vs_b(g, PUBLISHED_AVALANCHE, sweep / "figures" / "avalanche_vs_b", formats)
+    figs = figures.avalanche_vs_b(g, PUBLISHED_AVALANCHE, sweep / io.FIGURES_DIR / "avalanche_vs_b", formats)
     return _write(sweep, runs, t, g, avalanche_markdown(t, g), figs)

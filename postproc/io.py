@@ -40,6 +40,32 @@ SUMMARY = "summary.json"
 
 #: Every file of a run folder; analysis results are stale if any is newer.
 INPUT_FILES = (PARTICLES, CONTACTS, WALLS, HISTORY, SUMMARY)
+#: a run's intermediate states, each a folder of the files above (deposited/: after deposition;
+#: layer/: an avalanche run's layer before the tilt)
+DEPOSITED_DIR = "deposited"
+LAYER_DIR = "layer"
+
+# What postproc writes. One run folder: its analysis, figures/ and (a biaxial test) its shear curves.
+ANALYSIS = "analysis.json"
+FIGURES_DIR = "figures"
+SHEAR_CSV = "shear.csv"
+#: Bumped whenever the content of analysis.json changes, so that a sweep aggregate recomputes
+#: results written by an older postproc.
+ANALYSIS_VERSION = 1
+# A sweep folder (postproc aggregate, publish)
+SUMMARY_CSV = "summary.csv"
+GROUPED_CSV = "summary_grouped.csv"
+COMPARISON_MD = "comparison.md"
+JAKY_CSV = "jaky.csv"
+JAKY_FULL_SIZE_CSV = "jaky_full_size.csv"
+# the studies across sweeps (postproc size, choices, methods)
+SIZE_CSV = "size.csv"
+SIZE_FIT_CSV = "size_fit.csv"
+SIZE_MD = "size.md"
+CHOICES_CSV = "choices.csv"
+CHOICES_MD = "choices.md"
+SUMMARY_METHODS_CSV = "summary_methods.csv"
+RATE_CSV = "rate.csv"
 
 # Only the columns postproc actually uses are required, so that the
 # simulation may add columns without breaking the analysis.
@@ -230,6 +256,19 @@ def inputs_mtime(run_dir: str | os.PathLike) -> float:
     times = [(run / name).stat().st_mtime for name in INPUT_FILES
              if (run / name).exists()]
     return max(times) if times else math.inf
+
+
+def analysis_is_fresh(run_dir: str | os.PathLike, keys: Iterable[str]) -> bool:
+    """True if the run's analysis.json is newer than every input, written by this post-processing
+    version, and holds every one of ``keys``."""
+    path = Path(run_dir) / ANALYSIS
+    try:
+        if path.stat().st_mtime <= inputs_mtime(run_dir):
+            return False
+        data = read_json(path)
+    except (OSError, PostprocError):
+        return False
+    return data.get("postproc_version") == ANALYSIS_VERSION and all(k in data for k in keys)
 
 
 def as_float(value) -> float:

@@ -308,3 +308,15 @@ def polyfit_r2(x, y, degree: int = 1) -> dict:
     ss_res = float(resid @ resid)
     r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else math.nan
     return {"coef": [float(c) for c in coef], "r2": r2, "n": len(x)}
+
+
+def pfn_relative_std(pfn: dict) -> float:
+    """Standard deviation of f_n/<f_n>, from the run's P(f_n) histogram (bins of 0.1: the
+    binning adds about 0.1**2/12 to the variance, negligible beside a width of order 0.6)."""
+    x = np.asarray(pfn.get("bin_centres", []), float)
+    p = np.asarray(pfn.get("density", []), float)
+    if not len(x) or not np.isfinite(p).all():
+        return math.nan
+    w = pfn.get("bin_width") or (x[1] - x[0] if len(x) > 1 else math.nan)
+    m1, m2 = float(np.sum(p * x * w)), float(np.sum(p * x * x * w))
+    return math.sqrt(max(m2 - m1 * m1, 0.0)) if math.isfinite(m1) else math.nan

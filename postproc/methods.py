@@ -25,18 +25,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import figures, io
-from .aggregate import (PLATEAU_MU, collect_good, group_means, k_a_fit_subsets, more_trends, nu_z_fit,
-                        seed_stats, trends, welch_p)
+from . import figures, io, recorded
 from .errors import PostprocError
+from .paper import PLATEAU_MU, k_a_fit_subsets, more_trends, nu_z_fit, trends
+from .runs import collect_good
+from .stats import MEASURES, group_means, seed_stats, welch_p
 
-#: the measures compared between methods: (column, symbol)
-MEASURES = (("volume_fraction", "ν"), ("coordination_number", "Z"), ("K", "K"), ("A", "A"))
-SUMMARY_METHODS_CSV = "summary_methods.csv"
 #: the figures' file stems of the measures (as aggregate's: nu_vs_b.png, ...)
 FIGURE_STEM = dict(volume_fraction="nu", coordination_number="Z", K="K", A="A")
-#: the pluviation rate of a run without one in its summary [kg/(m*s)]: rollpack's default
-DEFAULT_RATE = 150.0
 
 
 def parse_methods(items) -> list[tuple[str, Path]]:
@@ -58,7 +54,7 @@ def parse_methods(items) -> list[tuple[str, Path]]:
 
 def _rate_of(source: str, run: str) -> float:
     s = io.read_json(Path(source) / run / io.SUMMARY)
-    return float(s.get("pluviation_rate", DEFAULT_RATE)) if s.get("method") == "pluviation" else math.inf
+    return float(recorded.get(s, "pluviation_rate")) if s.get("method") == "pluviation" else math.inf
 
 
 def load(methods) -> pd.DataFrame:
@@ -76,7 +72,7 @@ def load(methods) -> pd.DataFrame:
 
 def grouped(runs: pd.DataFrame) -> pd.DataFrame:
     """Mean, std and count per (method, μ, b) of the compared measures and the P(f_n) width."""
-    cols = [c for c, _ in MEASURES] + ["fn_relative_std"]
+    cols = [c for c, _, _ in MEASURES] + ["fn_relative_std"]
     g = runs.groupby(["method", "mu", "b"], sort=False)[cols].agg(["mean", "std", "count"])
     g.columns = [f"{c}_{s}" for c, s in g.columns]
     return g.reset_index()
@@ -123,7 +119,7 @@ def differences(g: pd.DataFrame, order: list[str]) -> pd.DataFrame:
     for m in order[1:]:
         other = g[g["method"] == m].set_index(["mu", "b"])
         for key in other.index.intersection(ref.index):
-            for col, sym in MEASURES:
+            for col, sym, _ in MEASURES:
                 a, b = other.loc[key], ref.loc[key]
                 se = math.hypot(a[f"{col}_std"] / math.sqrt(a[f"{col}_count"]),
                                 b[f"{col}_std"] / math.sqrt(b[f"{col}_count"]))
@@ -158,7 +154,7 @@ def rate_study(runs: pd.DataFrame, rate_dir: Path, method: str, reference: str) 
     rows = []
     for rate, g in every.groupby("rate"):
         row = dict(mu=mu, b=b, pluviation_rate=rate, n_runs=len(g))
-        for col, _ in MEASURES:
+        for col, _, _ in MEASURES:
             mean, se, n = seed_stats(g[col])
             row[f"{col}_mean"], row[f"{col}_std"] = mean, se * math.sqrt(n) if n > 1 else math.nan
         rows.append(row)
@@ -231,13 +227,13 @@ def markdown(order, runs, g, found, fits, diffs, rates=None) -> str:
         for _, r in rates.iterrows():
             rate = "∞ (deposition)" if not np.isfinite(r["pluviation_rate"]) else f"{r['pluviation_rate']:g}"
             lines.append(f"| {rate} | {int(r['n_runs'])} | " + " | ".join(
-                f"{r[f'{c}_mean']:.4f} ± {_f(r[f'{c}_std'])}" for c, _ in MEASURES) + " |")
+                f"{r[f'{c}_mean']:.4f} ± {_f(r[f'{c}_std'])}" for c, _, _ in MEASURES) + " |")
         every = rates.attrs["runs"]
         finite = sorted(x for x in every["rate"].unique() if np.isfinite(x))
         if len(finite) >= 2:
             slow, fast = (every[every["rate"] == x] for x in (finite[0], finite[-1]))
             lines += ["", "p (rate " + f"{finite[0]:g} against {finite[-1]:g}): " + ", ".join(
-                f"{sym} {welch_p(slow[c], fast[c]):.2g}" for c, sym in MEASURES)]
+                f"{sym} {welch_p(slow[c], fast[c]):.2g}" for c, sym, _ in MEASURES)]
     return "\n".join(lines) + "\n"
 
 
@@ -255,13 +251,13 @@ def methods_study(out_dir, methods, rate_dir=None, formats=("png",)) -> dict:
         if pluv is None:
             raise PostprocError("--rate needs a method labelled pluviation")
         rates = rate_study(runs, Path(rate_dir), pluv, order[0])
-    io.write_csv(out / SUMMARY_METHODS_CSV, g)
+    io.write_csv(out / io.SUMMARY_METHODS_CSV, g)
     if rates is not None:
-        io.write_csv(out / "rate.csv", rates)
-    io.write_text(out / "comparison.md", markdown(order, runs, g, found, fits, diffs, rates))
-    fig_dir = out / "figures"
+        io.write_csv(out / io.RATE_CSV, rates)
+    io.write_text(out / io.COMPARISON_MD, markdown(order, runs, g, found, fits, diffs, rates))
+    fig_dir = out / io.FIGURES_DIR
     drawn = []
-    for col, sym in MEASURES:
+    for col, sym, _ in MEASURES:
         drawn += figures.methods_vs_b(g, col, sym, order, fig_dir / f"{FIGURE_STEM[col]}_vs_b", formats)
     drawn += figures.methods_scatter(runs, "coordination_number", "volume_fraction", order,
                                      {m: fits[m]["nu_z"]["coef"] for m in order},
@@ -272,6 +268,6 @@ def methods_study(out_dir, methods, rate_dir=None, formats=("png",)) -> dict:
                                      "normal-force anisotropy A [–]", "K = σ_h/σ_v [–]",
                                      fig_dir / "K_vs_A", formats)
     if rates is not None:
-        drawn += figures.rate_study(rates, [(c, s) for c, s in MEASURES], fig_dir / "rate", formats)
+        drawn += figures.rate_study(rates, [(c, s) for c, s, _ in MEASURES], fig_dir / "rate", formats)
     return dict(runs=runs, groups=g, findings=found, fits=fits, differences=diffs, rates=rates, figures=drawn)
 

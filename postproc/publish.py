@@ -17,11 +17,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from . import aggregate, analyze, io
+from . import aggregate, io, runs as run_table
 from .errors import PostprocError
 
 #: the small per-run files published (shear.csv: a biaxial test's curves, about 25 kB)
-SMALL_FILES = (io.SUMMARY, analyze.ANALYSIS_FILE, analyze.SHEAR_CSV)
+SMALL_FILES = (io.SUMMARY, io.ANALYSIS, io.SHEAR_CSV)
 
 
 def _copy(src: Path, dst: Path) -> None:
@@ -37,20 +37,20 @@ def publish(sweep_dir, docs_dir, **aggregate_options) -> dict:
     if sweep.resolve() == docs.resolve():
         raise PostprocError(f"{docs}: publishing a sweep into itself")
     # Analyses first, so every run has a fresh analysis.json (no per-run figures: not published).
-    runs = aggregate.find_runs(sweep)
+    runs = run_table.find_runs(sweep)
     if runs:
-        aggregate.collect(sweep, run_figures=False)
+        run_table.collect(sweep, run_figures=False)
     published = []
     for run in runs:
-        if not (run / analyze.ANALYSIS_FILE).is_file():
+        if not (run / io.ANALYSIS).is_file():
             continue
         name = run.relative_to(sweep)
-        for sub in (Path("."), Path(analyze.DEPOSITED_DIR)):
+        for sub in (Path("."), Path(io.DEPOSITED_DIR)):
             for f in SMALL_FILES:
                 if (run / sub / f).is_file():
                     _copy(run / sub / f, docs / name / sub / f)
         published.append(name.as_posix())
-    present = ({p.relative_to(docs).as_posix() for p in aggregate.find_runs(docs)}
+    present = ({p.relative_to(docs).as_posix() for p in run_table.find_runs(docs)}
                if docs.is_dir() else set())
     if not published and not present:
         raise PostprocError(f"{sweep}: no finished run to publish, and none published in {docs}")

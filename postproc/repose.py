@@ -35,28 +35,29 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from . import io
+from . import io  # first: postproc.io puts rollpack's folder on sys.path
 from .errors import PostprocError
+from rollpack.surface import highest_in_columns  # noqa: E402  (numpy only, no simulation)
 
 #: the fitted part of the surface, as fractions of the crest's height above the base
 FIT_LOW, FIT_HIGH = 0.15, 0.85
 #: fewest points a slope is fitted to (two give no standard error)
 MIN_POINTS = 3
 FIGURE = "heap"
+#: keys every heap's analysis.json holds
+KEYS = ("repose_angle_deg", "repose_angle_stderr_deg", "repose_fit_points", "surface")
 
 
 def free_surface(x, y, r, bin_width: float, x0: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Surface points (x [m], top y + r [m]) of disks at centres (x, y) with radii r [m]: the highest
-    top in each column of `bin_width` [m] from x0 (default the disks' left edge), ordered by x."""
+    top in each column of `bin_width` [m] from x0 (default the disks' left edge), at that disk's
+    centre, ordered by x (rollpack.surface.highest_in_columns)."""
     x, y, r = (np.asarray(a, dtype=float) for a in (x, y, r))
     if len(x) == 0:
         return np.zeros(0), np.zeros(0)
     x0 = float(np.min(x - r)) if x0 is None else x0
-    col = np.floor((x - x0) / bin_width).astype(np.int64)
     top = y + r
-    order = np.lexsort((-top, col))  # by column, highest top first
-    first = order[np.r_[True, col[order][1:] != col[order][:-1]]]
-    first = first[np.argsort(x[first])]
+    _, first = highest_in_columns(x, top, bin_width, x0)
     return x[first], top[first]
 
 
@@ -143,17 +144,32 @@ def compute(particles, summary: dict) -> dict:
     }
 
 
-def analyze_run(run_dir, figures: bool = True) -> dict:
-    """``analysis.json`` (and ``figures/heap.png``) of a repose run folder; returns the analysis."""
-    from .analyze import ANALYSIS_FILE, ANALYSIS_VERSION, FIGURES_DIR
+def analyze_run(run_dir, figures: bool = True, deposited: bool = False) -> dict:
+    """``analysis.json`` (and ``figures/heap.png``) of a repose run folder; returns the analysis.
+    ``deposited``: no state of a heap but its last is analysed."""
     run = Path(run_dir)
     summary = io.read_json(run / io.SUMMARY)
     particles = io.read_particles(run / io.PARTICLES)
-    analysis = dict(compute(particles, summary), postproc_version=ANALYSIS_VERSION)
-    io.write_json(run / ANALYSIS_FILE, analysis)
+    analysis = dict(compute(particles, summary), postproc_version=io.ANALYSIS_VERSION)
+    io.write_json(run / io.ANALYSIS, analysis)
     if figures:
-        heap_figure(particles, summary, analysis, run / FIGURES_DIR / FIGURE)
+        heap_figure(particles, summary, analysis, run / io.FIGURES_DIR / FIGURE)
     return analysis
+
+
+def is_fresh(run_dir) -> bool:
+    """True if the heap's ``analysis.json`` is newer than its inputs and holds its angle."""
+    return io.analysis_is_fresh(run_dir, KEYS)
+
+
+def describe(a: dict) -> str:
+    """One line of what the analysis found, for the command line."""
+    return (f"repose angle {_fmt(a['repose_angle_deg'])} +- {_fmt(a['repose_angle_stderr_deg'])} deg "
+            f"({a['repose_fit_points']} points)")
+
+
+def _fmt(x):
+    return "nan" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.4g}"
 
 
 #: fill colours of draw_disks: the free disks, the base, the caught disks

@@ -30,11 +30,13 @@ import pandas as pd
 from scipy import stats
 
 from . import io
-from .aggregate import collect_good, welch_p
+from . import stats as run_stats
 from .errors import PostprocError
+from .runs import collect_good
+from .stats import welch_p
 
-MEASURES = (("volume_fraction", "ν"), ("coordination_number", "Z"), ("K", "K"), ("A", "A"),
-            ("rattler_fraction", "rattler fraction"))
+#: the packing's measures, and how many disks rattle (column, symbol, decimals)
+MEASURES = run_stats.MEASURES + (("rattler_fraction", "rattler fraction", 4),)
 
 
 def gather(dirs, b: float, mu: float) -> pd.DataFrame:
@@ -54,7 +56,7 @@ def by_size(runs: pd.DataFrame) -> pd.DataFrame:
     largest = runs[runs["n"] == n_max]
     for n, g in runs.groupby("n"):
         row = {"n": int(n), "n_runs": len(g)}
-        for col, _ in MEASURES:
+        for col, _, _ in MEASURES:
             v = g[col].dropna().to_numpy(float)
             std = float(np.std(v, ddof=1)) if len(v) > 1 else math.nan
             row[f"{col}_mean"] = float(np.mean(v)) if len(v) else math.nan
@@ -73,7 +75,7 @@ def wall_layer_fit(runs: pd.DataFrame) -> pd.DataFrame:
     """Per measure, y = y_inf + c/√n fitted through every run (needs ≥ 3 runs over ≥ 2 sizes)."""
     rows = []
     n_max = float(runs["n"].max())
-    for col, label in MEASURES:
+    for col, label, _ in MEASURES:
         ok = runs.dropna(subset=[col])
         x, y = 1.0 / np.sqrt(ok["n"].to_numpy(float)), ok[col].to_numpy(float)
         if len(y) < 3 or len(np.unique(x)) < 2:
@@ -91,11 +93,11 @@ def markdown(table: pd.DataFrame, b: float, mu: float, fit: pd.DataFrame = None)
              "Mean ± sample std over seeds (runs); in brackets the difference from the mean at "
              f"the largest n ({int(ref['n'])} disks) and, after p, how likely seed scatter alone is "
              "to give it (Welch's t-test; **bold**: p < 0.05).", "",
-             "| disks | runs | " + " | ".join(label for _, label in MEASURES) + " |",
+             "| disks | runs | " + " | ".join(label for _, label, _ in MEASURES) + " |",
              "|---|---|" + "---|" * len(MEASURES)]
     for _, r in table.iterrows():
         cells = []
-        for col, _ in MEASURES:
+        for col, _, _ in MEASURES:
             m, s = r[f"{col}_mean"], r[f"{col}_std"]
             d = m - ref[f"{col}_mean"]
             cell = f"{m:.4f}" + (f" ± {s:.4f}" if math.isfinite(s) else "")
@@ -124,7 +126,7 @@ def figure(runs: pd.DataFrame, table: pd.DataFrame, b: float, mu: float, stem, f
 
     plt = figures.plt
     fig, axes = plt.subplots(2, 2, figsize=(8.5, 6.2), sharex=True)
-    for ax, (col, label) in zip(axes.flat, MEASURES[:4]):
+    for ax, (col, label, _) in zip(axes.flat, MEASURES[:4]):
         ax.plot(runs["n"], runs[col], "o", ms=4, color="0.6", label="runs")
         ax.errorbar(table["n"], table[f"{col}_mean"], yerr=table[f"{col}_std"].fillna(0),
                     fmt="s-", color="C0", ms=5, capsize=3, label="mean ± 1 std over seeds")
@@ -150,8 +152,8 @@ def size_study(out_dir, dirs, b: float = 0.05, mu: float = 0.36) -> pd.DataFrame
     runs = gather(dirs, b, mu)
     table = by_size(runs)
     fit = wall_layer_fit(runs)
-    io.write_csv(out / "size.csv", table)
-    io.write_csv(out / "size_fit.csv", fit)
-    io.write_text(out / "size.md", markdown(table, b, mu, fit))
-    figure(runs, table, b, mu, out / "figures" / "size", fit)
+    io.write_csv(out / io.SIZE_CSV, table)
+    io.write_csv(out / io.SIZE_FIT_CSV, fit)
+    io.write_text(out / io.SIZE_MD, markdown(table, b, mu, fit))
+    figure(runs, table, b, mu, out / io.FIGURES_DIR / "size", fit)
     return table

@@ -23,8 +23,8 @@ import numpy as np
 import pandas as pd
 
 from . import io
-from .aggregate import COMPARISON_MD, GROUPED_CSV, SUMMARY_CSV, _trend, collect_good, group_means
 from .errors import PostprocError
+from .stats import group_means, trend
 
 #: the per-run strength measures (postproc.biaxial), in the tables' order
 STRENGTH = ("sin_phi_peak", "sin_phi_cs", "phi_peak_deg", "phi_cs_deg", "dilatancy_angle_peak_deg",
@@ -117,7 +117,7 @@ def markdown(t: pd.DataFrame, g: pd.DataFrame, j: pd.DataFrame | None, ref_label
               "errors from zero (aggregate's trend test).", "",
               "| measure | verdict | slopes |", "|---|---|---|"]
     for col, label in (("peak", "sin φ at peak"), ("cs", "sin φ at critical state")):
-        verdict, detail = _trend(trend_groups, col, +1)
+        verdict, detail = trend(trend_groups, col, +1)
         lines.append(f"| {label} grows with b | {verdict} | {detail} |")
     lines += ["", "## Published values", "",
               "Estrada, Taboada and Radjai (PRE 78, 021301, 2008) shear disks whose rolling moment is capped at a "
@@ -149,9 +149,9 @@ def markdown(t: pd.DataFrame, g: pd.DataFrame, j: pd.DataFrame | None, ref_label
 
 
 def _packing_k(t: pd.DataFrame, g: pd.DataFrame, reference) -> pd.DataFrame:
-    """Jaky's table of the packings below ``reference``: those of the samples' own method when the
-    biaxial runs share one."""
-    ref_runs = collect_good([reference])
+    """Jaky's table of the packings of ``reference`` (a runs.Reference): those of the samples' own
+    method when the biaxial runs share one."""
+    ref_runs = reference.runs
     ref_runs = ref_runs[ref_runs["scenario"] == "packing"]
     methods = t["method"].dropna().unique()
     if len(methods) == 1:  # the samples' own method: K of the same preparation
@@ -161,25 +161,25 @@ def _packing_k(t: pd.DataFrame, g: pd.DataFrame, reference) -> pd.DataFrame:
 
 def aggregate_strength(sweep: Path, runs: pd.DataFrame, analyses: dict, reference=None, full_size=None,
                        formats=("png",)) -> dict:
-    """The strength tables and figures; ``reference`` (and ``full_size``, a full-size packing sweep)
-    give the K set beside Jaky's K₀."""
+    """The strength tables and figures; ``reference`` (and ``full_size``, a full-size packing sweep),
+    runs.Reference each, give the K set beside Jaky's K₀."""
     t = strength_runs(runs, analyses)
     if t.empty:
         raise PostprocError(f"{sweep}: no biaxial run could be analysed")
     g = grouped(t)
-    j = _packing_k(t, g, reference) if reference else None
-    j_full = _packing_k(t, g, full_size) if full_size else None
-    io.write_csv(sweep / SUMMARY_CSV, t)
-    io.write_csv(sweep / GROUPED_CSV, g)
+    j = _packing_k(t, g, reference) if reference is not None else None
+    j_full = _packing_k(t, g, full_size) if full_size is not None else None
+    io.write_csv(sweep / io.SUMMARY_CSV, t)
+    io.write_csv(sweep / io.GROUPED_CSV, g)
     if j is not None:
-        io.write_csv(sweep / "jaky.csv", j)
+        io.write_csv(sweep / io.JAKY_CSV, j)
     if j_full is not None:
-        io.write_csv(sweep / "jaky_full_size.csv", j_full)
-    io.write_text(sweep / COMPARISON_MD, markdown(t, g, j, reference and Path(reference).name, j_full,
-                                                  full_size and Path(full_size).name))
+        io.write_csv(sweep / io.JAKY_FULL_SIZE_CSV, j_full)
+    io.write_text(sweep / io.COMPARISON_MD, markdown(t, g, j, reference and reference.name, j_full,
+                                                     full_size and full_size.name))
     from . import figures
-    figs = figures.strength_vs_b(g, sweep / "figures" / "sin_phi_vs_b", formats)
+    figs = figures.strength_vs_b(g, sweep / io.FIGURES_DIR / "sin_phi_vs_b", formats)
     if j is not None and len(j):
-        figs += figures.jaky(j, sweep / "figures" / "jaky", formats, full=j_full)
+        figs += figures.jaky(j, sweep / io.FIGURES_DIR / "jaky", formats, full=j_full)
     return {"runs": t, "groups": g, "jaky": j, "figures": figs, "n_runs": len(t),
             "n_skipped": int((runs["error"] != "").sum())}

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 import synthetic
-from postproc import methods
+from postproc import methods, recorded
 from postproc.__main__ import main as postproc_main
 from postproc.errors import PostprocError
 
@@ -89,7 +89,7 @@ def test_the_report_files_and_the_rate_study(study):
     assert set(g["method"]) == {"deposition", "isotropic", "pluviation"} and (g["K_count"] == 3).all()
     rates = res["rates"]
     # the rate study's own runs (50), pluviation's at that point (its rate, the default), deposition (inf)
-    assert list(rates["pluviation_rate"]) == [50.0, methods.DEFAULT_RATE, np.inf]
+    assert list(rates["pluviation_rate"]) == [50.0, recorded.UNRECORDED["pluviation_rate"], np.inf]
     assert list(rates["n_runs"]) == [3, 3, 3]
     for stem in ("nu_vs_b", "Z_vs_b", "K_vs_b", "A_vs_b", "nu_vs_Z", "K_vs_A", "rate"):
         assert (out / "figures" / f"{stem}.png").stat().st_size > 0

@@ -14,7 +14,9 @@ import pytest
 from scipy.spatial import cKDTree
 
 import synthetic
-from postproc import PostprocError, aggregate, analyze, io, measures
+from postproc import (PostprocError, aggregate, analyze, comparison, io, measures, packing, packing_sweep, paper,
+                      stats)
+from postproc import runs as run_table
 from postproc.__main__ import main
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -199,7 +201,7 @@ def test_analyze_run_folder(tmp_path):
     result = analyze.analyze_run(run)
     raw = (run / "analysis.json").read_text()
     data = json.loads(raw, parse_constant=lambda c: pytest.fail(f"non-JSON {c}"))
-    for key in analyze.ANALYSIS_KEYS + analyze.BINNED_KEYS:
+    for key in packing.ANALYSIS_KEYS + packing.BINNED_KEYS:
         assert key in data, key
     assert data["volume_fraction"] == pytest.approx(exp["nu"])
     assert data["K"] == pytest.approx(exp["K"])
@@ -208,7 +210,7 @@ def test_analyze_run_folder(tmp_path):
     assert data["b"] == 0.05 and data["mu"] == 0.36 and data["converged"] is True
     assert len(data["fn_angular"]["theta_deg"]) == 60
     assert data["n_contacts"] == len(pd.read_csv(run / "contacts.csv").query("kind == 'particle'"))
-    for name in analyze.RUN_FIGURES:
+    for name in packing.RUN_FIGURES:
         assert (run / "figures" / f"{name}.png").stat().st_size > 1000, name
     # deposited state: no top-wall force -> K is NaN (null in the file)
     dep = json.loads((run / "deposited" / "analysis.json").read_text())
@@ -319,7 +321,7 @@ def test_cli_error_exit_code(tmp_path, capsys):
 
 def _sweep_outputs_exist(sweep):
     assert (sweep / "summary.csv").exists() and (sweep / "comparison.md").exists()
-    for name in aggregate.SWEEP_FIGURES:
+    for name in packing_sweep.SWEEP_FIGURES:
         for fmt in ("png", "pdf"):
             assert (sweep / "figures" / f"{name}.{fmt}").stat().st_size > 500, (name, fmt)
 
@@ -383,14 +385,14 @@ def test_aggregate_degenerate(tmp_path, layout):
     assert len(pd.read_csv(sweep / "summary.csv")) == n
     assert "n/a" in (sweep / "comparison.md").read_text()
     if layout == "one_run":  # run and sweep figures share figures/ without clash
-        for name in analyze.RUN_FIGURES:
+        for name in packing.RUN_FIGURES:
             assert (sweep / "figures" / f"{name}.png").exists()
 
 
 def test_aggregate_with_run_figures(tmp_path):
     synthetic.write_sweep(tmp_path, bs=(0.0,), mus=(0.36,), **SMALL)
     aggregate.aggregate(tmp_path)
-    for name in analyze.RUN_FIGURES:
+    for name in packing.RUN_FIGURES:
         assert (tmp_path / "mu0.36/b0/seed0/figures" / f"{name}.png").exists()
 
 
@@ -417,13 +419,13 @@ def test_aggregate_without_runs(tmp_path):
 def test_find_runs_ignores_deposited_and_figures(tmp_path):
     synthetic.write_run(tmp_path / "a", deposited=True, **SMALL)
     synthetic.write_run(tmp_path / "figures" / "x", **SMALL)
-    assert [p.name for p in aggregate.find_runs(tmp_path)] == ["a"]
+    assert [p.name for p in run_table.find_runs(tmp_path)] == ["a"]
 
 
 def test_fabric_pair_choice_falls_back_to_nearest():
     runs = pd.DataFrame({"mu": [0.1, 0.1, 0.4, 0.4], "b": [0.0, 0.2, 0.0, 0.1]})
-    assert aggregate.choose_fabric_pairs(runs) == [(0.1, 0.0), (0.4, 0.0), (0.4, 0.1)]
-    assert aggregate.reference_mu(runs) == 0.4
+    assert packing_sweep.choose_fabric_pairs(runs) == [(0.1, 0.0), (0.4, 0.0), (0.4, 0.1)]
+    assert packing_sweep.reference_mu(runs) == 0.4
 
 
 def test_trend_checks():
@@ -436,7 +438,7 @@ def test_trend_checks():
                            "A_mean": [0.1, 0.15, 0.2, 0.25, 0.3] * 2,
                            # up and down again: no trend either way
                            "fabric_anisotropy_mean": [0.1, 0.12, 0.1, 0.12, 0.1] * 2})
-    result = {c: r for c, r, _ in aggregate.trends(groups, pd.DataFrame(
+    result = {c: r for c, r, _ in paper.trends(groups, pd.DataFrame(
         {"mu": [], "volume_fraction": [], "coordination_number": []}))}
     assert result["ν falls as b grows"] == "yes"
     assert result["Z falls as b grows"] == "yes"  # slope of a fit, not monotonicity
@@ -445,15 +447,15 @@ def test_trend_checks():
     assert result["effect of b small at μ=0.08, larger at higher μ"] == "yes"
     assert result["ν against Z collapses onto one curve"].startswith("n/a")
     # a flat line is neither a rise nor a fall
-    verdict, detail = aggregate._trend(groups, "fabric_anisotropy", +1)
+    verdict, detail = stats.trend(groups, "fabric_anisotropy", +1)
     assert verdict == "not resolved at μ = 0.08, 0.36 (slope within 2 se of 0)", detail
-    assert aggregate._trend(groups[groups["mu"] == 0.08], "K", -1)[0].startswith("not resolved at μ = 0.08")
+    assert stats.trend(groups[groups["mu"] == 0.08], "K", -1)[0].startswith("not resolved at μ = 0.08")
 
 
 def test_k_a_fit_recovers_line():
     A = np.linspace(0.05, 0.4, 8)
     runs = pd.DataFrame({"A": A, "K": 0.997 - 1.391 * A})
-    alpha, beta, r2, _ = aggregate.k_a_fit(runs)
+    alpha, beta, r2, _ = paper.k_a_fit(runs)
     assert (alpha, beta, r2) == pytest.approx((1.391, 0.997, 1.0))
 
 
@@ -465,12 +467,12 @@ def test_k_a_fit_errors_predict_the_spread_of_the_fit_over_noisy_samples():
     fits, errs = [], []
     for _ in range(2000):
         runs = pd.DataFrame({"A": A, "K": 0.997 - 1.391 * A + rng.normal(0, 0.01, A.size)})
-        fits.append(aggregate.k_a_fit(runs)[:2])
-        errs.append(aggregate.k_a_fit_errors(runs))
+        fits.append(paper.k_a_fit(runs)[:2])
+        errs.append(paper.k_a_fit_errors(runs))
     fits, errs = np.array(fits), np.array(errs)
     assert np.std(fits[:, 0]) == pytest.approx(np.sqrt(np.mean(errs[:, 0] ** 2)), rel=0.08)
     assert np.std(fits[:, 1]) == pytest.approx(np.sqrt(np.mean(errs[:, 1] ** 2)), rel=0.08)
-    assert aggregate.k_a_fit_errors(pd.DataFrame({"A": [0.1, 0.2], "K": [0.8, 0.7]})) is None
+    assert paper.k_a_fit_errors(pd.DataFrame({"A": [0.1, 0.2], "K": [0.8, 0.7]})) is None
 
 
 def test_atomic_write_leaves_no_partial_file(tmp_path):
@@ -519,7 +521,7 @@ def test_publish_keeps_only_small_files_and_redraws_the_same_tables(tmp_path, ca
     assert len([f for f in per_run if f.endswith("/summary.json")]) == len(runs) + 1  # + deposited
     assert "mu0.36/b0.15/seed0/deposited/analysis.json" in files
     assert not any(f.startswith("unfinished") or f.endswith(".pdf") for f in files)
-    for name in aggregate.SWEEP_FIGURES:
+    for name in packing_sweep.SWEEP_FIGURES:
         assert f"figures/{name}.png" in files
     # aggregating the published analyses alone gives the sweep's own tables
     assert main(["aggregate", str(sweep), "--no-run-figures"]) == 0
@@ -592,7 +594,7 @@ def test_size_table_tests_each_size_against_the_largest():
     rows = []
     for n, shift, same in ((1000, 0.05, big[::-1]), (19186, 0.0, big)):
         for k in range(4):
-            row = {col: 0.5 + rng.normal(0, 0.01) for col, _ in MEASURES}
+            row = {col: 0.5 + rng.normal(0, 0.01) for col, *_ in MEASURES}
             row.update(n=n, volume_fraction=0.80 + big[k] + shift, K=0.6 + same[k])
             rows.append(row)
     table = by_size(pd.DataFrame(rows)).set_index("n")
@@ -604,21 +606,21 @@ def test_size_table_tests_each_size_against_the_largest():
 def test_systematic_shift_is_a_sign_test_over_the_points():
     """Six points all above the reference: two-sided sign test p = 2/2^6; three above and
     three below: p = 1."""
-    lines = aggregate.systematic_shift_markdown(
+    lines = comparison.systematic_shift_markdown(
         {"K": [0.01, 0.02, 0.005, 0.03, 0.01, 0.001], "A": [0.1, -0.1, 0.2, -0.2, 0.05, -0.05]},
         (("K", 3, "K"), ("A", 3, "A")))
     rows = {l.split(" | ")[0].strip("| "): l.split(" | ") for l in lines if l.startswith("| K") or l.startswith("| A")}
     assert rows["K"][5] == "6 of 6" and float(rows["K"][6].strip(" |")) == pytest.approx(2 / 2 ** 6, abs=5e-4)
     assert rows["A"][5] == "3 of 6" and float(rows["A"][6].strip(" |")) == pytest.approx(1.0)
-    assert aggregate.systematic_shift_markdown({"K": [0.01]}, (("K", 3, "K"),)) == []
+    assert comparison.systematic_shift_markdown({"K": [0.01]}, (("K", 3, "K"),)) == []
 
 
 def test_pfn_relative_std_of_an_exponential_is_one():
     rng = np.random.default_rng(3)
     f = rng.exponential(2.5, 200_000)
-    assert aggregate.pfn_relative_std(measures.pfn(f)) == pytest.approx(1.0, abs=0.01)
+    assert measures.pfn_relative_std(measures.pfn(f)) == pytest.approx(1.0, abs=0.01)
     g = rng.normal(1.0, 0.3, 200_000).clip(0)
-    assert aggregate.pfn_relative_std(measures.pfn(g)) == pytest.approx(np.std(g / g.mean()), abs=0.01)
+    assert measures.pfn_relative_std(measures.pfn(g)) == pytest.approx(np.std(g / g.mean()), abs=0.01)
 
 
 def test_comparison_with_the_paper_figures_and_a_seed_scatter(tmp_path):
@@ -698,7 +700,7 @@ def test_k_a_fit_subsets_fit_each_mu_on_its_own_line():
     runs = pd.concat([pd.DataFrame({"mu": 0.36, "A": A, "K": 0.9 - 1.0 * A}),
                       pd.DataFrame({"mu": 0.7, "A": A, "K": 1.1 - 2.0 * A}),
                       pd.DataFrame({"mu": 0.08, "A": [0.1, 0.2], "K": [0.8, 0.7]})])
-    fits = {label: (n, a, b, rr) for label, n, a, _, b, _, rr in aggregate.k_a_fit_subsets(runs)}
+    fits = {label: (n, a, b, rr) for label, n, a, _, b, _, rr in paper.k_a_fit_subsets(runs)}
     assert set(fits) == {"all runs", "μ = 0.36", "μ = 0.7", "μ ≥ 0.36"}
     assert fits["μ = 0.36"] == pytest.approx((5, 1.0, 0.9, 1.0))
     assert fits["μ = 0.7"] == pytest.approx((5, 2.0, 1.1, 1.0))
@@ -746,18 +748,18 @@ def test_runs_carry_their_scenario_and_method_and_are_grouped_by_them(tmp_path):
     assert g.loc["deposition", "K_mean"] == pytest.approx(0.5, rel=1e-9)
     assert g.loc["pluviation", "K_mean"] == pytest.approx(0.4, rel=1e-9)
     assert "| method | μ | b | runs |" in (tmp_path / "comparison.md").read_text()
-    assert aggregate.analyze.load_analysis(tmp_path / "pluviation/seed0")["method"] == "pluviation"
+    assert analyze.load_analysis(tmp_path / "pluviation/seed0")["method"] == "pluviation"
 
 
 def test_one_method_keeps_the_tables_of_mu_and_b(tmp_path):
     synthetic.write_sweep(tmp_path, bs=(0.0, 0.15), mus=(0.08, 0.36), seeds=(0, 1), **SMALL)
-    runs, _ = aggregate.collect(tmp_path, run_figures=False)
-    keyed = aggregate.group_means(runs)
-    before = aggregate.group_means(runs.drop(columns=["scenario", "method"]))  # a table without them
+    runs, _ = run_table.collect(tmp_path, run_figures=False)
+    keyed = stats.group_means(runs)
+    before = stats.group_means(runs.drop(columns=["scenario", "method"]))  # a table without them
     pd.testing.assert_frame_equal(keyed, before)
     assert list(keyed.columns[:4]) == ["scenario", "method", "mu", "b"]
     assert keyed[["mu", "b"]].values.tolist() == [[0.08, 0.0], [0.08, 0.15], [0.36, 0.0], [0.36, 0.15]]
-    assert "| μ | b | runs |" in aggregate.comparison_markdown(runs, keyed, [])
+    assert "| μ | b | runs |" in comparison.comparison_markdown(runs, keyed, [])
 
 
 def test_summary_keys_postproc_does_not_know_are_columns_not_dropped(tmp_path):
@@ -768,7 +770,7 @@ def test_summary_keys_postproc_does_not_know_are_columns_not_dropped(tmp_path):
     _set_summary(tmp_path / "s1", zeta_steps=9000, dt=1e-6, drop=("generator",))
     assert main(["aggregate", str(tmp_path), "--no-run-figures"]) == 0
     t = pd.read_csv(tmp_path / "summary.csv", dtype=str, keep_default_na=False).set_index("run")
-    known = [c for c in aggregate.SUMMARY_COLUMNS if c != "run"]
+    known = [c for c in run_table.SUMMARY_COLUMNS if c != "run"]
     assert list(t.columns[:len(known)]) == known and t.columns[-1] == "error"
     extra = list(t.columns[len(known):-1])
     assert extra == sorted(extra)
