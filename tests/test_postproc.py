@@ -802,3 +802,50 @@ def test_compare_engines_has_a_method_column_only_with_two_methods(tmp_path):
     assert table.splitlines()[0].startswith("| b | μ | measure | A | B |")
     assert table.splitlines()[1] == "|---|---|---|---|---|---|---|---|---|"
     assert {r["method"] for r in rows} == {"deposition"}
+
+
+# --------------------------------------------------------------------------
+# the free surface (rollpack.surface, numpy only) and what old exports lack
+# --------------------------------------------------------------------------
+
+def test_the_free_surface_is_the_highest_top_of_each_column_cut_from_its_origin():
+    from rollpack.surface import highest_in_columns
+    x = np.array([0.2, 0.7, 0.9, 1.5, 3.1])
+    top = np.array([1.0, 2.0, 2.0, 5.0, 0.5])
+    cols, first = highest_in_columns(x, top, 1.0, 0.0)
+    # column 2 is empty and left out; in column 0 the higher of three tops, the first of two equal ones
+    assert cols.tolist() == [0, 1, 3] and first.tolist() == [1, 3, 4]
+    # the same disks, columns cut half a width further on: each disk its own column
+    cols, first = highest_in_columns(x, top, 1.0, 0.5)
+    assert cols.tolist() == [-1, 0, 1, 2] and first.tolist() == [0, 1, 3, 4]
+    assert highest_in_columns([], [], 1.0, 0.0)[0].size == 0
+
+
+def test_a_heaps_surface_points_lie_on_its_slope_whatever_the_disks_below():
+    from postproc import repose
+    # a staircase of equal disks, one column per disk, rising 0.5 radius a column, over a filled base
+    r = 1e-3
+    xs = (np.arange(20) + 0.5) * 2 * r
+    tops = 0.5 * r * np.arange(20) + 10 * r
+    x = np.concatenate([xs, xs, xs])
+    y = np.concatenate([tops - r, tops - 3 * r, np.full(20, r)])
+    px, ptop = repose.free_surface(x, y, np.full(x.size, r), 2 * r)
+    assert np.allclose(px, xs) and np.allclose(ptop, tops)
+    assert math.isclose(np.polyfit(px, ptop, 1)[0], 0.25)
+
+
+#: the study's runs (their protocol is the choices study's baseline)
+STUDY_RUNS = ROOT / "docs/seeds"
+
+
+def test_the_study_protocol_is_what_the_studys_runs_recorded():
+    from postproc import recorded
+    summaries = [json.loads(p.read_text()) for p in sorted(STUDY_RUNS.glob("*/summary.json"))]
+    assert len(summaries) >= 21
+    for key, value in recorded.STUDY_PROTOCOL.items():
+        seen = {recorded.get(s, key) for s in summaries}
+        assert seen == {value}, f"{key}: the study's runs recorded {seen}, postproc takes {value!r}"
+    # what old exports lack is said once: a run without the key ran with the value given there
+    assert recorded.get({}, "equilibrium") == "whole_force" and recorded.get({"damping": 0.02}, "damping") == 0.02
+    with pytest.raises(KeyError):
+        recorded.get({}, "no_such_parameter")
