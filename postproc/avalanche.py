@@ -155,12 +155,8 @@ def is_fresh(run_dir) -> bool:
 
 def describe(a: dict) -> str:
     """One line of what the analysis found, for the command line."""
-    return (f"avalanche angle {_fmt(a['avalanche_angle_deg'])} deg, rest angle "
-            f"{_fmt(a['rest_angle_deg'])} +- {_fmt(a['rest_angle_stderr_deg'])} deg")
-
-
-def _fmt(x):
-    return "nan" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.4g}"
+    return (f"avalanche angle {io.as_text(a['avalanche_angle_deg'])} deg, rest angle "
+            f"{io.as_text(a['rest_angle_deg'])} +- {io.as_text(a['rest_angle_stderr_deg'])} deg")
 
 
 def avalanche_figure(particles, summary: dict, history: pd.DataFrame, analysis: dict, stem, formats=("png",)):

@@ -6,7 +6,8 @@ summary.json), and writes a markdown table (with a scenario and a method column 
 hold more than one of them): for nu, Z (rattlers excluded), K and A, each engine's mean and
 standard error over seeds, their difference and that difference in units of its own standard
 error, sqrt(se1**2 + se2**2). A biaxial test compares sin(phi) at peak and at the critical state and
-nu at the critical state instead, a heap its angle of repose (SCENARIO_MEASURES). Two engines with
+nu at the critical state instead, a heap its angle of repose (each kind's ``engine_measures``,
+postproc.kinds). Two engines with
 the same physics give |difference| < 2 such units in about 95 % of comparisons.
 """
 from __future__ import annotations
@@ -15,13 +16,9 @@ import math
 from pathlib import Path
 
 from . import io
+from . import kinds
 from .runs import collect
 from .stats import KIND_COLUMNS, MEASURES, seed_stats, with_kind
-
-#: what is compared for each scenario (the packing's measures for any other)
-SCENARIO_MEASURES = {"biaxial": (("sin_phi_peak", "sin φ peak"), ("sin_phi_cs", "sin φ cs"),
-                                 ("volume_fraction_cs", "ν cs")),
-                     "repose": (("repose_angle_deg", "angle of repose [°]"),)}
 
 
 def compare(sweep_dir) -> tuple[list[dict], str]:
@@ -30,7 +27,8 @@ def compare(sweep_dir) -> tuple[list[dict], str]:
     runs, analyses = collect(sweep, run_figures=False)
     runs = with_kind(runs[runs["error"] == ""]).copy()
     # the scenarios' own measures live in analysis.json only; a heap's analysis names no engine variant
-    for col, *_ in [m for ms in SCENARIO_MEASURES.values() for m in ms]:
+    packing_columns = {col for col, *_ in MEASURES}
+    for col in dict.fromkeys(c for k in kinds.KINDS.values() for c, _ in k.engine_measures if c not in packing_columns):
         runs[col] = [io.as_float(analyses.get(r, {}).get(col)) for r in runs["run"]]
     runs["engine_variant"] = runs["engine_variant"].fillna(runs["engine"])
     variants = sorted(runs["engine_variant"].dropna().unique())
@@ -46,7 +44,7 @@ def compare(sweep_dir) -> tuple[list[dict], str]:
     for (scenario, method, b, mu), g in runs.groupby([*KIND_COLUMNS, "b", "mu"]):
         kind = {"scenario": scenario, "method": method}
         front = "".join(f"{kind[k]} | " for k in shown)
-        for col, label, *_ in SCENARIO_MEASURES.get(scenario, MEASURES):
+        for col, label in kinds.kind(scenario).engine_measures:
             stats = {}
             for e in variants:
                 stats[e] = seed_stats(g.loc[g["engine_variant"] == e, col])

@@ -1,7 +1,7 @@
 """Matplotlib figures for one run and for a sweep (Agg backend, no display).
 
-Every function takes already computed data (see :mod:`postproc.analyze` and
-:mod:`postproc.aggregate`) and writes files atomically; none computes a
+Every function takes already computed data (see :mod:`postproc.packing` and
+:mod:`postproc.packing_sweep`) and writes files atomically; none computes a
 measure itself except for evaluating fitted curves.  Figures with nothing
 to show are still written, with a note in the plot.
 """

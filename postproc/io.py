@@ -281,6 +281,11 @@ def as_float(value) -> float:
         return math.nan
 
 
+def as_text(value) -> str:
+    """A number as the command line prints it: 4 significant digits, ``nan`` for none."""
+    return "nan" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:.4g}"
+
+
 # --------------------------------------------------------------------------
 # writing
 # --------------------------------------------------------------------------

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from . import avalanche, heaps, packing, packing_sweep, repose, strength
+from . import avalanche, heaps, packing, packing_sweep, repose, stats, strength
 from .errors import PostprocError
 
 
@@ -32,6 +32,8 @@ class Kind:
     keys: tuple = ()
     #: the aggregate's options beyond ``formats`` that it takes (reference, full_size, fabric_pairs, mu_ref)
     options: frozenset = frozenset()
+    #: what compare-engines sets side by side for two engines: (analysis key, label)
+    engine_measures: tuple = tuple((col, label) for col, label, _ in stats.MEASURES)
 
 
 KINDS = {
@@ -42,10 +44,12 @@ KINDS = {
     "biaxial": Kind(analyze=packing.analyze_test, is_fresh=packing.is_fresh,
                     aggregate=strength.aggregate_strength, describe=packing.describe,
                     figures=packing.RUN_FIGURES, keys=packing.ANALYSIS_KEYS,
-                    options=frozenset({"reference", "full_size"})),
+                    options=frozenset({"reference", "full_size"}),
+                    engine_measures=(("sin_phi_peak", "sin φ peak"), ("sin_phi_cs", "sin φ cs"),
+                                     ("volume_fraction_cs", "ν cs"))),
     "repose": Kind(analyze=repose.analyze_run, is_fresh=repose.is_fresh,
                    aggregate=heaps.aggregate_heaps, describe=repose.describe,
-                   figures=(repose.FIGURE,)),
+                   figures=(repose.FIGURE,), engine_measures=(("repose_angle_deg", "angle of repose [°]"),)),
     "avalanche": Kind(analyze=avalanche.analyze_run, is_fresh=avalanche.is_fresh,
                       aggregate=heaps.aggregate_avalanches, describe=avalanche.describe,
                       figures=(avalanche.FIGURE,)),

@@ -167,12 +167,8 @@ def is_fresh(run_dir) -> bool:
     return io.analysis_is_fresh(run_dir, ANALYSIS_KEYS + BINNED_KEYS)
 
 
-def _fmt(x):
-    return "nan" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.4g}"
-
-
 def describe(a: dict) -> str:
     """One line of what the analysis found, for the command line."""
-    return (f"nu={_fmt(a['volume_fraction'])} Z={_fmt(a['coordination_number'])} "
-            f"K={_fmt(a['K'])} A={_fmt(a['A'])} a_c={_fmt(a['fabric_anisotropy'])}"
+    return (f"nu={io.as_text(a['volume_fraction'])} Z={io.as_text(a['coordination_number'])} "
+            f"K={io.as_text(a['K'])} A={io.as_text(a['A'])} a_c={io.as_text(a['fabric_anisotropy'])}"
             + (" (+deposited)" if "deposited" in a else ""))

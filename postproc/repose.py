@@ -164,12 +164,8 @@ def is_fresh(run_dir) -> bool:
 
 def describe(a: dict) -> str:
     """One line of what the analysis found, for the command line."""
-    return (f"repose angle {_fmt(a['repose_angle_deg'])} +- {_fmt(a['repose_angle_stderr_deg'])} deg "
+    return (f"repose angle {io.as_text(a['repose_angle_deg'])} +- {io.as_text(a['repose_angle_stderr_deg'])} deg "
             f"({a['repose_fit_points']} points)")
-
-
-def _fmt(x):
-    return "nan" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.4g}"
 
 
 #: fill colours of draw_disks: the free disks, the base, the caught disks
