@@ -13,7 +13,6 @@ data needed by the sweep aggregate (``fn_angular``, ``fabric_hist``,
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np

@@ -37,7 +37,7 @@ from scipy import stats
 
 from . import io  # first: postproc.io puts rollpack's folder on sys.path
 from .errors import PostprocError
-from rollpack.surface import highest_in_columns  # noqa: E402  (numpy only, no simulation)
+from rollpack.surface import highest_in_columns  # after postproc.io; numpy only, no simulation
 
 #: the fitted part of the surface, as fractions of the crest's height above the base
 FIT_LOW, FIT_HIGH = 0.15, 0.85
