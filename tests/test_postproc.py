@@ -849,3 +849,75 @@ def test_the_study_protocol_is_what_the_studys_runs_recorded():
     assert recorded.get({}, "equilibrium") == "whole_force" and recorded.get({"damping": 0.02}, "damping") == 0.02
     with pytest.raises(KeyError):
         recorded.get({}, "no_such_parameter")
+
+
+# --------------------------------------------------------------------------
+# the table of kinds: the one place a scenario's name is looked up
+# --------------------------------------------------------------------------
+
+def _heap_run(folder, r=5e-4):
+    """A heap of 12 disks stepping down to the right on a base of 30, exported as a run writes it."""
+    folder.mkdir(parents=True)
+    base_x = (np.arange(30) + 0.5) * 2 * r
+    heap_x = np.concatenate([base_x[:k] for k in range(12, 0, -3)])
+    heap_y = np.concatenate([np.full(k, (2 * j + 3) * r) for j, k in enumerate(range(12, 0, -3))])
+    x, y = np.concatenate([heap_x, base_x]), np.concatenate([heap_y, np.full(30, r)])
+    pd.DataFrame(dict(id=np.arange(len(x)), x=x, y=y, radius=r)).to_csv(folder / "particles.csv", index=False)
+    (folder / "contacts.csv").write_text("id1,id2,kind,fn\n")  # a run's exports, not a published run
+    n = len(heap_x)
+    (folder / "summary.json").write_text(json.dumps(dict(
+        scenario="repose", state="final", d_max=2 * r, b=0.0, mu=0.5, n=n, seed=1, converged=True,
+        base_ids=list(range(n, len(x))), caught_ids=[])))
+    return folder
+
+
+def test_each_kind_reuses_its_fresh_analysis_and_redoes_a_stale_one(tmp_path):
+    from postproc import kinds
+    packing_run = tmp_path / "packing"
+    synthetic.write_run(packing_run, **SMALL)
+    heap = _heap_run(tmp_path / "heap")
+    for run, scenario in ((packing_run, "packing"), (heap, "repose")):
+        assert analyze.kind_of(run) is kinds.KINDS[scenario]
+        assert not analyze.is_fresh(run)  # nothing analysed yet
+        analyze.analyze_run(run, figures=False)
+        assert analyze.is_fresh(run)
+        earlier = (run / "summary.json").stat().st_mtime - 10
+        os.utime(run / "analysis.json", (earlier, earlier))  # the run exported again after its analysis
+        assert not analyze.is_fresh(run)
+    assert analyze.load_or_analyze(heap, figures=False)["repose_fit_points"] >= 3  # analysed again
+    assert analyze.is_fresh(heap)
+
+
+def test_a_scenario_post_processing_does_not_know_is_refused_naming_it(tmp_path):
+    run = tmp_path / "run"
+    synthetic.write_run(run, **SMALL)
+    s = json.loads((run / "summary.json").read_text())
+    (run / "summary.json").write_text(json.dumps({**s, "scenario": "hopper"}))
+    with pytest.raises(PostprocError, match="scenario 'hopper' is not one post-processing knows .*packing"):
+        analyze.analyze_run(run)
+
+
+def test_a_new_kind_is_one_entry_of_the_table(tmp_path, monkeypatch):
+    """analyze and aggregate find a scenario's analysis, freshness and report in the table alone."""
+    from postproc import kinds
+
+    def analyze_hopper(run_dir, figures=True, deposited=True):
+        a = {"scenario": "hopper", "flow_rate": 0.25, "postproc_version": io.ANALYSIS_VERSION}
+        io.write_json(Path(run_dir) / io.ANALYSIS, a)
+        return a
+
+    def aggregate_hopper(sweep, runs, analyses, formats=("png",)):
+        io.write_text(sweep / io.COMPARISON_MD, "".join(f"{r}: {a['flow_rate']}\n" for r, a in sorted(analyses.items())))
+        return {"n_runs": len(analyses), "n_skipped": 0}
+
+    monkeypatch.setitem(kinds.KINDS, "hopper", kinds.Kind(
+        analyze=analyze_hopper, is_fresh=lambda d: io.analysis_is_fresh(d, ("flow_rate",)),
+        aggregate=aggregate_hopper, describe=lambda a: f"flow rate {a['flow_rate']}"))
+    for name in ("a", "b"):
+        synthetic.write_run(tmp_path / name, **SMALL)
+        s = json.loads((tmp_path / name / "summary.json").read_text())
+        (tmp_path / name / "summary.json").write_text(json.dumps({**s, "scenario": "hopper"}))
+    assert main(["analyze", str(tmp_path / "a")]) == 0
+    assert main(["aggregate", str(tmp_path)]) == 0
+    assert (tmp_path / "comparison.md").read_text() == "a: 0.25\nb: 0.25\n"
+    assert not (tmp_path / "summary_grouped.csv").exists()  # no packing report was drawn
