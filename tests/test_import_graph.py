@@ -15,17 +15,24 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-#: the folders checked, and the folder their modules' names start from (a package's parent)
-FOLDERS = {"scripts/rollpack": "scripts", "postproc": ".", "bench": "bench"}
+#: the folders checked: a package (its modules named from its parent, rollpack.io) or a folder of
+#: scripts (no __init__.py: its modules named by their files, worker)
+FOLDERS = ("bench", "postproc", "scripts/rollpack")
 TESTS = "tests"
 
 
-def module_names(repo: Path, folders: dict) -> dict:
+def _root(repo: Path, folder: str) -> Path:
+    """Where the names of the folder's modules start: a package's parent, a script's own folder."""
+    return (repo / folder).parent if (repo / folder / "__init__.py").exists() else repo / folder
+
+
+def module_names(repo: Path, folders) -> dict:
     """{module name: (file, folder it belongs to)} of every .py file below the folders."""
     out = {}
-    for folder, root in folders.items():
+    for folder in folders:
+        root = _root(repo, folder)
         for path in sorted((repo / folder).rglob("*.py")):
-            parts = list(path.relative_to(repo / root).with_suffix("").parts)
+            parts = list(path.relative_to(root).with_suffix("").parts)
             if parts[-1] == "__init__":
                 parts = parts[:-1]
             out[".".join(parts)] = (path, folder)
@@ -76,10 +83,10 @@ def imports_of(name: str, path: Path, folder: str, modules: dict, scripts: set, 
     return found, tests
 
 
-def graph(repo: Path = REPO, folders: dict = FOLDERS) -> tuple[dict, dict, dict]:
+def graph(repo: Path = REPO, folders=FOLDERS) -> tuple[dict, dict, dict]:
     """(the import graph {module: set of modules}, {module: its folder}, {module: tests imports})."""
     modules = module_names(repo, folders)
-    scripts = {f for f, root in folders.items() if Path(f) == Path(root)}
+    scripts = {f for f in folders if _root(repo, f) == repo / f}
     test_names = {p.stem for p in (repo / TESTS).glob("*.py")} if (repo / TESTS).is_dir() else set()
     edges, tests = {}, {}
     for name, (path, folder) in modules.items():
@@ -200,7 +207,7 @@ def test_the_checker_finds_a_cycle_through_a_function_and_a_relative_import(tmp_
     (tmp_path / "tools" / "helper.py").write_text("def g():\n    import run\n")
     (tmp_path / "tests").mkdir()
     (tmp_path / "tests" / "test_thing.py").write_text("")
-    edges, folder_of, tests = graph(tmp_path, {"pkg": ".", "tools": "tools"})
+    edges, folder_of, tests = graph(tmp_path, ("pkg", "tools"))
     assert edges["pkg.sub.b"] == {"pkg.a"} and edges["pkg.c"] == {"pkg.a"}
     assert cycles(edges) == [(["helper", "run"], ["helper", "run", "helper"]),
                              (["pkg.a", "pkg.sub.b"], ["pkg.a", "pkg.sub.b", "pkg.a"])]
