@@ -60,6 +60,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .. import snapshot as snap
+from ..surface import highest_in_columns
 from ..assembly import mean_disk_area
 from ..parameter import Param, ParameterError
 from .base import BASE_GAP, COLUMN_NU, PLACEMENT_FILLING, base_energy, base_row, disks_on_base, fill_time
@@ -178,13 +179,8 @@ def surface_angle(run, s) -> float:
     b, h = s.bodies, _layer(run, s)
     x, top = b["x"][h], (b["y"] + b["radius"])[h]
     d, width = run.p["d_max"], run.geometry["right_x"]
-    col = np.floor(x / d).astype(np.int64)
-    lowest = int(col.min())
-    highest = np.full(int(col.max()) - lowest + 1, -np.inf)
-    np.maximum.at(highest, col - lowest, top)
-    filled = np.isfinite(highest)
-    tops = highest[filled]
-    xc = (np.flatnonzero(filled) + lowest + 0.5) * d
+    cols, first = highest_in_columns(x, top, d, 0.0)
+    tops, xc = top[first], (cols + 0.5) * d
     lo, hi = SURFACE_WINDOW
     left = (xc >= lo * width) & (xc <= hi * width)
     right = (xc >= (1 - hi) * width) & (xc <= (1 - lo) * width)
