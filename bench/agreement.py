@@ -1,7 +1,7 @@
 #!/usr/bin/python3
-"""How closely the engines agree: the numbers behind docs/validation.md.
+"""How closely the engines agree: the numbers behind the manual's validation page (docs/manual/engines/validation.md).
 
-    /usr/bin/python3 bench/agreement.py [--protocol results/validation/engines] [--out docs/validation.md]
+    /usr/bin/python3 bench/agreement.py [--protocol results/validation/engines] [--out results/validation/agreement.md]
 
 1. Step by step, on the 40-disk collapsing heap of bench/engine_heap.py (the heap of
    tests/test_engines_agree.py): the native
@@ -85,7 +85,7 @@ def growth(tmp):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--protocol", default=os.path.join(ROOT, "results", "validation", "engines"))
-    ap.add_argument("--out", default=os.path.join(ROOT, "docs", "validation.md"))
+    ap.add_argument("--out", default=os.path.join(ROOT, "results", "validation", "agreement.md"))
     a = ap.parse_args(argv)
     import tempfile
     worst, contacts = bitwise()

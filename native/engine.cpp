@@ -1,4 +1,4 @@
-// rollpack native engine: see engine.hpp. Section numbers refer to docs/yade-disk-step.md.
+// rollpack native engine: see engine.hpp. Section numbers refer to docs/manual/engines/yade-step.md.
 #include "engine.hpp"
 
 #include <algorithm>
@@ -81,13 +81,13 @@ void Engine::set_disk(int id, double x, double y, double qw, double qz, double v
     need_rebuild_ = true;
 }
 
-void Engine::set_blocked(int id, bool bx, bool by, bool rot) {
+void Engine::fix_disk(int id, bool bx, bool by, bool rot) {
     if (id < 0 || id >= n_disks()) throw std::out_of_range("no disk with that id");
     blocked_[id] = uint8_t((bx ? 1 : 0) | (by ? 2 : 0) | (rot ? 4 : 0));
 }
 
-void Engine::block_disk(int id, bool on) {
-    set_blocked(id, on, on, on);
+void Engine::set_blocked(int id, bool on) {
+    fix_disk(id, on, on, on);
     if (on) { Body& b = body_[id]; b.vx = b.vy = b.w = 0.0; }
 }
 

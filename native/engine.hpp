@@ -1,7 +1,7 @@
 // rollpack native engine: 2-D disks between axis-aligned walls with the study's contact law.
 //
 // One step is the arithmetic of YADE 2023.02a's step for rollpack's setup, as set out in
-// docs/yade-disk-step.md: reset forces; visit every candidate pair in (min id, max id)
+// docs/manual/engines/yade-step.md: reset forces; visit every candidate pair in (min id, max id)
 // order (geometry, stiffness at creation, law); integrate (leapfrog with Cundall's local
 // damping, gravity damped or spared); move kinematic walls; run the wall servos. Forces are
 // summed per body in the same (min id, max id) order YADE uses with loopOnSortedInteractions,
@@ -175,10 +175,11 @@ public:
                    const std::vector<double>& mass, const std::vector<double>& inertia);
     int add_wall(int axis, double position);
     void set_disk(int id, double x, double y, double qw, double qz, double vx, double vy, double w);
-    void set_blocked(int id, bool x, bool y, bool rot);
+    //! which degrees of freedom of disk `id` its forces do not move (the others integrate as usual)
+    void fix_disk(int id, bool x, bool y, bool rot);
     //! on: every degree of freedom blocked and the velocities zero, so the disk never moves;
     //! off: free again (at rest)
-    void block_disk(int id, bool on);
+    void set_blocked(int id, bool on);
     void set_wall_velocity(int wall_id, double vx, double vy);
     void set_wall_position(int wall_id, double position);
     void remove_wall(int wall_id);

@@ -1,9 +1,10 @@
 // rollpack native engine: the contact law's sub-models as small stateless kernels.
 //
-// Each kernel takes plain numbers and returns plain numbers, so it can be tested
-// on its own (tests/test_native_kernels.py drives them through the bindings).
+// Each kernel takes plain numbers and returns plain numbers. They are not bound to Python:
+// tests/test_engines.py checks them through the engine against analytic two-disk cases, and
+// tests/test_engines_agree.py against YADE, step for step.
 // Every expression is written in the order of evaluation that YADE 2023.02a uses
-// for the same quantity (docs/yade-disk-step.md, section in brackets), one
+// for the same quantity (docs/manual/engines/yade-step.md, section in brackets), one
 // rounding per operation: the engine is compiled with -ffp-contract=off so no
 // multiply-add is fused, and this file must not be reassociated "for speed".
 // Units: SI (m, N, N*m, rad, s).

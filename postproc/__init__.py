@@ -1,4 +1,4 @@
-"""Post-processing of rollpack 2-D DEM runs (see postproc/README.md).
+"""Post-processing of rollpack 2-D DEM runs (docs/manual/guide/postproc.md).
 
 Sub-modules, one job each:
 

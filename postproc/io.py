@@ -2,7 +2,7 @@
 
 A run folder (written by the simulation) holds ``particles.csv``,
 ``contacts.csv``, ``walls.csv``, ``history.csv`` and ``summary.json``; the
-column contract is described in ``postproc/README.md``.  Units are SI
+column contract is described in docs/manual/guide/files.md.  Units are SI
 throughout (m, kg, s, rad, N; 2-D stresses in N/m).
 
 Every problem with an input is reported as :class:`PostprocError` whose

@@ -5,9 +5,10 @@
     yade -n -x scripts/run.py          # with YADE_BATCH=table:line (yade-batch does this)
     yade-batch params/smoke.table scripts/run.py   # each row -> runs/smoke/<row name>/ (no out column)
 
-Parameters and their defaults: scripts/rollpack/params.py (and the README); scenario
+Parameters and their defaults: the manual's parameter reference (docs/manual/reference/parameters.md); scenario
 defaults to packing, the study. scripts/pack.py is this script under the study's name.
-Exit codes: 0 done (or already done), 2 bad input or folder in use, 1 failure.
+Exit codes: 0 done (or already done with these parameters), 2 bad input, a folder in use or holding
+another run, 1 failure.
 """
 import os
 import sys

@@ -20,7 +20,7 @@ import subprocess
 import sys
 import time
 
-import sweep as sw
+from rollpack import sweep as sw
 from rollpack.io import atomic_write
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -1,4 +1,4 @@
-"""The avalanche angle of a tilted box (scenario=avalanche, issue 19's tilting-box variant): a flat
+"""The avalanche angle of a tilted box (scenario=avalanche): a flat
 layer on a rough base between two walls, under gravity turned by the tilt, until its surface's angle
 falls. What is measured is checked on synthetic histories and layers of known angles (the steepest
 angle and the tilt it stood at, the rest angle of a surface of known slope in a tilted box, the

@@ -1,4 +1,4 @@
-"""scenario=biaxial (issue 19 part 2): a sample made by any method, consolidated to sigma_confining
+"""scenario=biaxial: a sample made by any method, consolidated to sigma_confining
 without gravity, then sheared by the top wall at a constant axial strain rate with the side walls
 servoed to sigma_confining. What each sample measures (strains, principal stresses, the stress
 ratio, the inertial number) on snapshots of known walls; the strength postproc.biaxial reads from a

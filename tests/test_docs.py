@@ -71,9 +71,11 @@ def test_reference_lists_every_parameter(built):
 
 def test_every_parameter_has_its_doc(built):
     params, names = _declared()
-    if not hasattr(params, "parameters"):
-        pytest.skip("rollpack.params has no parameters() yet: DEFAULTS keeps its doc in comments, "
-                    "so the reference has none to show")
     rows = _rows(built)
     undocumented = [n for n in names if n in rows and not rows[n][-1]]
     assert not undocumented, f"parameters declared without doc: {undocumented}"
+    # and the declarations themselves: a doc, and a unit for every number
+    for q in params.parameters():
+        assert q.doc, q.name
+        if isinstance(q.default, (int, float)):
+            assert q.unit, f"parameter {q.name} declares no unit"

@@ -1,4 +1,4 @@
-"""packing's method=isotropic (issue 18 part 3): no gravity, servos on all four walls to sigma_iso,
+"""packing's method=isotropic: no gravity, servos on all four walls to sigma_iso,
 the prepared state exported, then gravity on, the top wall off, and the oedometric loading of
 method=deposition. The parameters and their refusals, the phases on the stand-in (milliseconds),
 and one small native run with its mechanics and its resumption mid-isotropic byte for byte."""
@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 import runs
-import sweep as sw
+from rollpack import sweep as sw
 from rollpack import params, protocol, scenarios
 from rollpack.scenarios import packing, phases
 from rollpack.runfolder import RunFolder

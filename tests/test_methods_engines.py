@@ -6,7 +6,7 @@ disks on both engines, bit for bit, through every phase and every entry action o
 (walls added and removed, servos started, re-targeted and stopped, gravity off and on, disks
 blocked and released), and so does a biaxial test (scenario=biaxial) of a deposited sample. The contacts are the same set with the same values (each engine lists
 them in its own order); the history's sums agree to rounding. How far the engines' default orders
-(YADE's storage order) part over a run, as seed scatter, is docs/validation.md's."""
+(YADE's storage order) part over a run, as seed scatter, is docs/manual/engines/validation.md's."""
 import os
 
 import numpy as np

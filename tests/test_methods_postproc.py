@@ -1,4 +1,4 @@
-"""postproc methods (issue 18 part 5): the study under several packing methods, compared finding by
+"""postproc methods: the study under several packing methods, compared finding by
 finding and point by point, on synthetic runs whose answers are known (tests/synthetic.py): a
 method that moves K by a known amount everywhere is found to move it by that amount, many standard
 errors out, and to leave ν alone; a method whose K does not fall with b fails that finding alone."""

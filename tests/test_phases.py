@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 import runs
-import sweep as sw
+from rollpack import sweep as sw
 from rollpack import params, protocol, scenarios
 from rollpack.scenarios import packing, phases
 from rollpack.engines.standin import StandInEngine

@@ -1,4 +1,4 @@
-"""packing's method=pluviation (issue 18 part 3): the placement parked as a blocked reservoir,
+"""packing's method=pluviation: the placement parked as a blocked reservoir,
 released lowest disk first at pluviation_rate [kg/(m*s)] per metre of box width, then the
 oedometric loading of method=deposition. The parameters and their refusals, the phases on the
 stand-in, and small native runs: the release follows the rate exactly, a rate too high to resolve

@@ -1,4 +1,4 @@
-"""The angle of repose (scenario=repose, issue 19 part 1): a column deposited behind a gate on a
+"""The angle of repose (scenario=repose): a column deposited behind a gate on a
 rough base of blocked disks collapses when the gate goes, and the slope of the heap's free surface
 at rest is the angle. What is measured is checked on synthetic heaps of known slope (the angle
 comes back, within its standard error, with the crest and the toe left out, and the standard error

@@ -147,7 +147,7 @@ def test_a_published_row_made_with_other_parameters_is_not_counted_done(tmp_path
     s = runs.summary(str(finished))
     s["parameters"]["mu"] = 0.5  # published from a run of another mu
     (published / name / "summary.json").write_text(json.dumps(s))
-    import sweep as sw
+    from rollpack import sweep as sw
     t = sw.read_table(str(table))
     assert sw.row_done(str(published / name), t.rows[0], "standin") is False
     s["parameters"]["mu"] = 0.36

@@ -14,7 +14,7 @@ import subprocess
 import pytest
 
 import runs
-import sweep as sw
+from rollpack import sweep as sw
 
 RESULTS = os.path.join(runs.ROOT, "results")
 

@@ -192,7 +192,7 @@ def test_steady_state_is_not_an_artefact_of_the_window(packed_any):
     """The deposition's steady state: doubling the window changes the deposited nu
     by < 1e-3 and Z by < 0.02. (After compression the two runs differ by more than
     the window: a slightly different deposited state is compressed along a
-    different path, as a different seed would be; see the README.)"""
+    different path, as a different seed would be; see docs/manual/guide/protocol.md, "Steady".)"""
     dep = lambda k: runs.summary(os.path.join(packed_any[k], "deposited"))  # noqa: E731
     a, b = dep("base"), dep("window2")
     assert b["steady_window"] == 2 * a["steady_window"]

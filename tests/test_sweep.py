@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 import runs
-import sweep as sw
+from rollpack import sweep as sw
 
 SWEEP = os.path.join(runs.ROOT, "scripts", "sweep.py")
 ROWS = {"b=0.0_mu=0.36_n=30_seed=1_dt=1e-06": 2, "b=0.1_mu=0.36_n=30_seed=1_dt=1e-06": 3}

@@ -16,7 +16,7 @@ project = "rollpack"
 author = "the rollpack authors"
 copyright = "the rollpack authors"
 
-extensions = ["myst_parser", "rollpack_params", "results_paths"]
+extensions = ["myst_parser", "rollpack_params"]
 source_suffix = {".md": "markdown"}
 root_doc = "index"
 exclude_patterns = ["_build", "README.md"]

@@ -1,4 +1,4 @@
-"""rollpack: the 2-D DEM packing protocol, its engines and its exports (README, "Layout").
+"""rollpack: the 2-D DEM packing protocol, its engines and its exports (docs/manual/developer/layout.md).
 
 The package lives in scripts/, so the entry scripts there (run.py, pack.py, sweep.py,
 slurm_sweep.py) import it with no path edit: Python puts a script's own folder first.

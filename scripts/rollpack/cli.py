@@ -1,6 +1,7 @@
 """The main of the run scripts (scripts/run.py, scripts/pack.py): parameters in, one run out.
 
-Exit codes: 0 done (or already done), 2 bad input or folder in use, 1 failure.
+Exit codes: 0 done (or already done with these parameters), 2 bad input, a folder in use or holding
+another run, 1 failure.
 """
 from __future__ import annotations
 

@@ -50,9 +50,6 @@ class Snapshot:
     def wall_positions(self) -> dict:
         return {k: w["position"] for k, w in self.walls.items()}
 
-    def wall_velocities(self) -> dict:
-        return {k: w["velocity"] for k, w in self.walls.items()}
-
     def free(self) -> np.ndarray | None:
         """Boolean mask of the disks that are not blocked, or None when none is blocked (so
         measures of runs without blocked disks stay the very same arithmetic)."""

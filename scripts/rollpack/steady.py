@@ -19,7 +19,7 @@ sigma_tol of the target) on top of this one. The window is a parameter; the
 test suite shows the deposited state does not depend on it (doubling it moves the
 deposited nu by < 1e-3 and Z by < 0.02). The final state moves more, as another
 seed would: a slightly different deposited state is compressed along another path
-(README, "Steady").
+(docs/manual/guide/protocol.md, "Steady").
 """
 from __future__ import annotations
 

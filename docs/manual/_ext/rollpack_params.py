@@ -9,26 +9,9 @@ from sphinx.util.docutils import SphinxDirective
 COLUMNS = (("name", 14), ("default", 10), ("unit", 8), ("rule", 14), ("read by", 14), ("doc", 40))
 
 
-def _fallback_rows(params):
-    """TEMPORARY, until ``rollpack.params.parameters()`` exists: rows built from DEFAULTS, RULES,
-    METHODS and SCENARIO_PARAMS. DEFAULTS keeps its doc in source comments only, so doc and unit
-    are empty here. Delete this function when the declarations land."""
-    rules = {name: why.replace("must ", "", 1).replace("be ", "", 1) for name, _, why in params.RULES}
-    scope = {}
-    for owners, prefix in ((params.SCENARIO_PARAMS, "scenario"), (params.METHODS, "method")):
-        for owner, keys in owners.items():
-            for k in keys:
-                scope.setdefault(k, []).append(f"{prefix}={owner}")
-    return [dict(name=k, default=v, unit="", rule=rules.get(k, ""),
-                 scope=", ".join(scope.get(k, ["common"])), doc="")
-            for k, v in params.DEFAULTS.items()]
-
-
 def parameter_rows():
     """Every parameter as a dict with the columns of the table."""
     from rollpack import params
-    if not hasattr(params, "parameters"):
-        return _fallback_rows(params)
     return [dict(name=p.name, default=p.default, unit=p.unit, rule=p.rule, scope=p.scope, doc=p.doc)
             for p in params.parameters()]
 

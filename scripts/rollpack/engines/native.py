@@ -1,6 +1,6 @@
 """rollpack's native engine (native/, C++17 through pybind11) behind the engine seam.
 
-It does the arithmetic of YADE 2023.02a's step for this setup (docs/yade-disk-step.md),
+It does the arithmetic of YADE 2023.02a's step for this setup (docs/manual/engines/yade-step.md),
 sums each body's forces in (min id, max id) order, and so matches YADE run with
 ``loopOnSortedInteractions=True`` bit for bit (tests/test_engines_agree.py); a fixed thread
 count gives the same result whatever it is. Options: ``neighbour_skin`` [m] of the Verlet
@@ -150,7 +150,7 @@ class NativeEngine:
 
     def set_blocked(self, ids, blocked: bool = True) -> None:
         for i in np.atleast_1d(np.asarray(ids, dtype=int)).tolist():
-            self._e.block_disk(int(i), bool(blocked))
+            self._e.set_blocked(int(i), bool(blocked))
 
     def set_gravity(self, gravity: float, gravity_x: float = 0.0) -> None:
         self._e.set_gravity(float(gravity), float(gravity_x))
@@ -170,7 +170,7 @@ class NativeEngine:
         self._e.set_disk(i, new["x"], new["y"], qw, qz, new["vx"], new["vy"], new["omega"])
 
     def fix_disk(self, i: int, translation: bool = True, rotation: bool = True) -> None:
-        self._e.set_blocked(i, translation, translation, rotation)
+        self._e.fix_disk(i, translation, translation, rotation)
 
     def elastic_energy(self) -> float:
         return float(self._e.elastic_energy())

@@ -1,4 +1,4 @@
-"""The avalanche angle of a tilted box (scenario ``avalanche``, issue 19's tilting-box variant): a
+"""The avalanche angle of a tilted box (scenario ``avalanche``): a
 layer of the run's disks, deposited flat on a rough base between two walls, is tilted slowly until
 it avalanches; the tilt it avalanches at, and the slope its surface comes to rest at, are what
 post-processing measures (postproc/avalanche.py).
@@ -27,7 +27,7 @@ The phases (:func:`avalanche_phases`):
   then the whole force damped: static equilibrium);
 * tilt: the whole force damped, as in the equilibrium phases (the run's ``damping``: under the
   study's 0.2 a slowly tilted layer creeps with the box instead of avalanching, under 0.02 it
-  avalanches; README); the tilt t = tilt_rate*(time in the phase),
+  avalanches; docs/manual/scenarios/avalanche.md); the tilt t = tilt_rate*(time in the phase),
   set after every history sample (:class:`TiltGravity`: gravity steps by tilt_rate*sample_interval,
   0.02 deg by default); ends, without the steady test, once the layer has avalanched
   (:class:`Avalanched`): its surface's angle to the horizontal has fallen more than

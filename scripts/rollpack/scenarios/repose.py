@@ -1,4 +1,4 @@
-"""The angle of repose (scenario ``repose``, issue 19): a column of the run's disks, deposited
+"""The angle of repose (scenario ``repose``): a column of the run's disks, deposited
 behind a gate on a rough base, collapses when the gate is removed, and the heap it leaves at rest
 has a free surface whose slope post-processing measures (postproc/repose.py).
 
