@@ -168,13 +168,13 @@ def test_the_committed_tables_redraw_identically_from_the_committed_runs(target,
 def test_a_study_published_inside_another_is_left_out_of_its_tables(tmp_path):
     """results/repose/damping/ lies inside results/repose/: its runs are not repose's, and a folder
     below holding its own summary.csv says so; a plain subfolder of runs is still searched."""
-    from postproc import aggregate
+    from postproc import runs as postproc_runs
     for run in ("a", "damping/b", "group/c", "yade/d"):
         (tmp_path / run).mkdir(parents=True)
         (tmp_path / run / "summary.json").write_text("{}")
         (tmp_path / run / "analysis.json").write_text("{}")
     (tmp_path / "damping" / "summary.csv").write_text("run\nb\n")
     (tmp_path / "yade" / "summary.csv").write_text("run\nd\n")
-    assert [p.relative_to(tmp_path).as_posix() for p in aggregate.find_runs(tmp_path)] == ["a", "group/c"]
-    assert [p.name for p in aggregate.find_runs(tmp_path / "damping")] == ["b"]
+    assert [p.relative_to(tmp_path).as_posix() for p in postproc_runs.find_runs(tmp_path)] == ["a", "group/c"]
+    assert [p.name for p in postproc_runs.find_runs(tmp_path / "damping")] == ["b"]
     assert published_runs(str(tmp_path)) == {"a", "group/c"}
