@@ -19,7 +19,8 @@ import os
 from dataclasses import replace
 
 from . import table as tables
-from .assembly import STUDY_HEIGHT, STUDY_N, STUDY_WIDTH, box_size, mean_disk_area  # noqa: F401
+from .assembly import (SIZE_DISTRIBUTIONS, STUDY_D_MAX, STUDY_D_MIN, STUDY_HEIGHT, STUDY_N,  # noqa: F401
+                       STUDY_WIDTH, box_size, mean_disk_area)
 from .parameter import Param, ParameterError
 from .scenarios import SCENARIOS
 from .scenarios.packing import METHODS
@@ -51,9 +52,14 @@ COMMON = (
     Param("ks", 1.0e7, "N/m", "tangential spring stiffness", "must be > 0", _positive("ks")),
     Param("areal_density", 2400.0, "kg/m**2", "mass per unit area of a disk", "must be > 0",
           _positive("areal_density")),
-    Param("d_min", 0.474e-3, "m", "smallest diameter", "must be > 0", _positive("d_min")),
-    Param("d_max", 1.423e-3, "m", "largest diameter (diameters are uniform in [d_min, d_max])", "must be >= d_min",
-          lambda p: p["d_max"] >= p["d_min"]),
+    Param("d_min", STUDY_D_MIN, "m", "smallest diameter", "must be > 0", _positive("d_min")),
+    Param("d_max", STUDY_D_MAX, "m", "largest diameter", "must be >= d_min", lambda p: p["d_max"] >= p["d_min"]),
+    Param("size_distribution", "uniform", "", "how the diameters are drawn: uniform in [d_min, d_max] (the study's) | "
+          "bidisperse (d_min and d_max only, a number fraction small_fraction of them d_min)",
+          f"must be one of {', '.join(SIZE_DISTRIBUTIONS)}", lambda p: p["size_distribution"] in SIZE_DISTRIBUTIONS),
+    Param("small_fraction", 0.5, "-", "number fraction of the disks of diameter d_min (an exact count, "
+          "round(small_fraction*n))", "must lie in (0, 1)", lambda p: 0 < p["small_fraction"] < 1,
+          scope="size_distribution=bidisperse"),
     Param("out", "runs/default", "", "run folder", scope="operational"),
     Param("checkpoint_interval", 300.0, "s", "wall-clock seconds between checkpoints", "must be > 0",
           _positive("checkpoint_interval"), scope="operational"),
@@ -180,6 +186,10 @@ def validate(given: dict) -> dict:
     for q in _PARAMETERS.values():
         if q.check is not None and not q.check(p):
             raise ParameterError(f"parameter {q.name}={p[q.name]!r} {q.rule}")
+    if p["size_distribution"] != "bidisperse" and p["small_fraction"] != DEFAULTS["small_fraction"]:
+        raise ParameterError(f"parameter small_fraction={p['small_fraction']!r} is not read by "
+                             f"size_distribution={p['size_distribution']} (only by size_distribution=bidisperse); "
+                             f"leave it out")
     sc = SCENARIOS[p["scenario"]]
     smallest = sc.smallest.bound(p)
     if p["n"] < smallest:

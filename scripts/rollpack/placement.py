@@ -1,6 +1,6 @@
 """Random sequential addition of disks in a box, without overlap.
 
-Disks are drawn with diameters uniform in [d_min, d_max] and placed one by one,
+Disks are drawn with diameters uniform in [d_min, d_max] (or two diameters, bidisperse) and placed one by one,
 largest first, at uniformly random positions inside the box; a position that
 overlaps a disk already placed is redrawn. Largest first because at the study's
 46 % filling, random order leaves the last large disks no hole to go in (tried:
@@ -19,12 +19,18 @@ class PlacementError(RuntimeError):
 
 
 def place_disks(n: int, width: float, height: float, d_min: float, d_max: float, seed: int,
-                max_attempts: int = 20000):
-    """Return x, y, r arrays [m] of n non-overlapping disks inside [0, width] x [0, height].
+                max_attempts: int = 20000, small_fraction: float | None = None):
+    """Return x, y, r arrays [m] of n non-overlapping disks inside [0, width] x [0, height]: diameters
+    uniform in [d_min, d_max], or (small_fraction given) bidisperse, round(small_fraction*n) of
+    diameter d_min and the others d_max.
 
     Raises PlacementError naming the disk that found no room after max_attempts tries."""
     rng = np.random.default_rng(seed)
-    radii = np.sort(0.5 * rng.uniform(d_min, d_max, size=n))[::-1].copy()
+    if small_fraction is None:
+        radii = np.sort(0.5 * rng.uniform(d_min, d_max, size=n))[::-1].copy()
+    else:  # an exact count, so every seed has the same mixture; the seed places them
+        small = int(round(small_fraction * n))
+        radii = np.concatenate([np.full(n - small, 0.5 * d_max), np.full(small, 0.5 * d_min)])
     cell = d_max
     nx, ny = max(1, int(width // cell)), max(1, int(height // cell))
     cw, ch = width / nx, height / ny

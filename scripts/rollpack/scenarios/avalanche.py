@@ -61,7 +61,7 @@ import numpy as np
 
 from .. import snapshot as snap
 from ..surface import highest_in_columns
-from ..assembly import mean_disk_area
+from ..assembly import disk_area_of
 from ..parameter import Param, ParameterError
 from .base import BASE_GAP, COLUMN_NU, PLACEMENT_FILLING, base_energy, base_row, disks_on_base, fill_time
 from .phases import DampGravity, Phase, Scenario, Smallest
@@ -76,7 +76,7 @@ SURFACE_WINDOW = (0.1, 0.35)
 def layer_geometry(p: dict) -> dict:
     """The box and layer the parameters ask for [m]: the layer's expected settled height (at
     COLUMN_NU, above the base) and the box's width (layer_aspect times it)."""
-    area = p["n"] * mean_disk_area(p["d_min"], p["d_max"])
+    area = p["n"] * disk_area_of(p)
     height = math.sqrt(area / (COLUMN_NU * p["layer_aspect"]))
     return dict(height=height, width=p["layer_aspect"] * height)
 
@@ -89,7 +89,7 @@ def smallest_layer(p: dict) -> int:
     """The fewest disks whose layer (layer_geometry: a box sqrt(layer_aspect*area/COLUMN_NU) wide) gives
     each SURFACE_WINDOW WINDOW_COLUMNS columns of d_max."""
     width = WINDOW_COLUMNS * p["d_max"] / (SURFACE_WINDOW[1] - SURFACE_WINDOW[0])
-    return math.ceil(width ** 2 * COLUMN_NU / (p["layer_aspect"] * mean_disk_area(p["d_min"], p["d_max"])))
+    return math.ceil(width ** 2 * COLUMN_NU / (p["layer_aspect"] * disk_area_of(p)))
 
 
 SMALLEST = Smallest(smallest_layer, f"the surface angle is the slope between two windows, each a quarter of the box "
@@ -118,7 +118,7 @@ def layout(p: dict) -> dict:
     highest top, and the height of the box the layer is placed in."""
     g = layer_geometry(p)
     x, r = base_row(p, g["width"])
-    area = p["n"] * mean_disk_area(p["d_min"], p["d_max"])
+    area = p["n"] * disk_area_of(p)
     right = float(x[-1] + r[-1] + BASE_GAP * p["d_min"])
     return dict(x=x, y=r.copy(), r=r, right_x=right, base_top=float(np.mean(2 * r)), base_highest=float(np.max(2 * r)),
                 placement_height=max(area / (PLACEMENT_FILLING * right), 2 * p["d_max"]))

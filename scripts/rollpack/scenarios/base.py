@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from .. import engines
+from ..assembly import small_fraction_of
 from ..placement import number_by_column, place_disks
 from .phases import lifting_energy
 
@@ -36,7 +37,11 @@ def base_row(p: dict, length: float) -> tuple[np.ndarray, np.ndarray]:
     the first disk that reaches `length` [m]. Their centres are at y = r (bottoms on y = 0)."""
     gap = BASE_GAP * p["d_min"]
     rng = np.random.default_rng([p["seed"], BASE_STREAM])
-    r = 0.5 * rng.uniform(p["d_min"], p["d_max"], size=int(length / p["d_min"]) + 2)
+    size, frac = int(length / p["d_min"]) + 2, small_fraction_of(p)
+    if frac is None:
+        r = 0.5 * rng.uniform(p["d_min"], p["d_max"], size=size)
+    else:  # bidisperse: each base disk small with the number fraction's probability
+        r = 0.5 * np.where(rng.random(size) < frac, p["d_min"], p["d_max"])
     x = np.empty(len(r))
     x[0] = gap + r[0]
     for k in range(1, len(r)):
@@ -51,7 +56,8 @@ def disks_on_base(run, lay: dict, width: float, above: float, right_wall: float)
     bottom is at y = `above` [m], then the base's disks (lay's x, y, r: ids n..), blocked; a left
     wall at x = 0 and a right one at `right_wall` [m]."""
     p = run.p
-    x, y, r = place_disks(p["n"], width, lay["placement_height"], p["d_min"], p["d_max"], p["seed"])
+    x, y, r = place_disks(p["n"], width, lay["placement_height"], p["d_min"], p["d_max"], p["seed"],
+                          small_fraction=small_fraction_of(p))
     x, y, r = number_by_column(x, y, r, 2 * p["d_max"])
     eng = engines.create(p["engine"], run.model, run.dynamics, **engines.engine_options(p["engine"], p))
     eng.add_disks(np.concatenate([x, lay["x"]]), np.concatenate([y + above, lay["y"]]), np.concatenate([r, lay["r"]]))

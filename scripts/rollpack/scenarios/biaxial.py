@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..assembly import diameter_of
 from ..measures import box_extent, box_sample, box_summary
 from ..parameter import Param, ParameterError
 from .packing import METHOD_PARAMETERS, box_geometry, box_of_disks, packing_phases
@@ -85,7 +86,7 @@ def shear_sample(run, s) -> dict:
     width, height, _ = box_extent(s)
     s1, s3 = m["sigma_v"], m["sigma_h"]
     mean = 0.5 * (s1 + s3)
-    d_mean = 0.5 * (p["d_min"] + p["d_max"])
+    d_mean = diameter_of(p)
     m.update(axial_strain=(ref["height"] - height) / ref["height"],
              lateral_strain=(ref["width"] - width) / ref["width"],
              volumetric_strain=(ref["width"] * ref["height"] - width * height) / (ref["width"] * ref["height"]),
@@ -148,7 +149,7 @@ PARAMETERS = METHOD_PARAMETERS + (
 def check(p: dict) -> None:
     """The preparation's checks (packing's), then a shear that is quasi-static and ends in time."""
     check_preparation(p)
-    d_mean = 0.5 * (p["d_min"] + p["d_max"])
+    d_mean = diameter_of(p)
     inertial = p["strain_rate"] * d_mean * math.sqrt(p["areal_density"] / p["sigma_confining"])
     if inertial > INERTIAL_NUMBER_MAX:
         raise ParameterError(f"parameter strain_rate={p['strain_rate']!r} shears at an inertial number "

@@ -40,7 +40,7 @@ from dataclasses import replace
 import numpy as np
 
 from .. import engines
-from ..assembly import box_size, mean_disk_area
+from ..assembly import box_of, disk_area_of, small_fraction_of
 from ..parameter import Param, ParameterError
 from ..placement import number_by_column, place_disks
 from .phases import (AddBoxTop, AddTopWall, ContactEnergy, DampGravity, ParkReservoir, Phase, RainReservoir,
@@ -65,23 +65,23 @@ METHOD_PARAMETERS = (
 
 
 def box_geometry(p: dict) -> dict:
-    """The placement box [m]: box_size's width and height for the run's n."""
-    width, height = box_size(p["n"])
+    """The placement box [m]: assembly.box_of's width and height for the run's n."""
+    width, height = box_of(p)
     return dict(width=width, height=height)
 
 
 def release_time(p: dict) -> float:
     """Expected time [s] method=pluviation takes to release all n disks: their expected mass
-    over pluviation_rate times the box width (box_size)."""
-    mass = p["n"] * p["areal_density"] * mean_disk_area(p["d_min"], p["d_max"])
-    return mass / (p["pluviation_rate"] * box_size(p["n"])[0])
+    over pluviation_rate times the box width (box_of)."""
+    mass = p["n"] * p["areal_density"] * disk_area_of(p)
+    return mass / (p["pluviation_rate"] * box_of(p)[0])
 
 
 def check_box(p: dict) -> None:
-    """Refuse n disks the placement box (box_size) cannot take: random sequential addition of disks
+    """Refuse n disks the placement box (box_of) cannot take: random sequential addition of disks
     jams near 55 % filling, so refuse above 50 % before trying."""
-    width, height = box_size(p["n"])
-    area = p["n"] * mean_disk_area(p["d_min"], p["d_max"])
+    width, height = box_of(p)
+    area = p["n"] * disk_area_of(p)
     if area > 0.5 * width * height:
         raise ParameterError(f"the box ({width:.4g} x {height:.4g} m) cannot take n={p['n']} disks of "
                              f"diameter {p['d_min']}-{p['d_max']} m by random placement "
@@ -129,7 +129,8 @@ def box_of_disks(run):
     by column, with the bottom, left and right walls; returns the started engine."""
     p, g = run.p, run.geometry
     t0 = time.time()
-    x, y, r = place_disks(p["n"], g["width"], g["height"], p["d_min"], p["d_max"], p["seed"])
+    x, y, r = place_disks(p["n"], g["width"], g["height"], p["d_min"], p["d_max"], p["seed"],
+                          small_fraction=small_fraction_of(p))
     x, y, r = number_by_column(x, y, r, 2 * p["d_max"])
     eng = engines.create(p["engine"], run.model, run.dynamics, **engines.engine_options(p["engine"], p))
     eng.add_disks(x, y, r)

@@ -33,7 +33,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..assembly import mean_disk_area
+from ..assembly import diameter_of, disk_area_of
 from ..measures import box_sample, box_summary, wall_spans, wall_stress
 
 # -- entry actions: each applied once, as its phase begins, to the run (rollpack.protocol.Protocol)
@@ -210,8 +210,8 @@ def lifting_energy(run) -> float:
     """ke_tol*m_mean*g*d_mean: a fraction ke_tol of the energy of lifting a mean disk by its
     diameter (rollpack.steady). Meaningless without gravity (g is floored at 1e-12 m/s**2)."""
     p = run.p
-    d_mean = 0.5 * (p["d_min"] + p["d_max"])
-    m_mean = p["areal_density"] * mean_disk_area(p["d_min"], p["d_max"])
+    d_mean = diameter_of(p)
+    m_mean = p["areal_density"] * disk_area_of(p)
     return p["ke_tol"] * m_mean * max(p["gravity"], 1e-12) * d_mean
 
 
@@ -228,7 +228,7 @@ class ContactEnergy:
 
     def __call__(self, run) -> float:
         p = run.p
-        d_mean = 0.5 * (p["d_min"] + p["d_max"])
+        d_mean = diameter_of(p)
         return p["ke_tol"] * (p[self.stress] * d_mean) ** 2 / p["kn"]
 
 

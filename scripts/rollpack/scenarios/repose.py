@@ -56,7 +56,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .. import snapshot as snap
-from ..assembly import mean_disk_area
+from ..assembly import disk_area_of
 from ..parameter import Param, ParameterError
 from .base import BASE_GAP, COLUMN_NU, PLACEMENT_FILLING, base_energy, base_row, disks_on_base, fill_time
 from .phases import DampGravity, Phase, RemoveWall, Scenario, Smallest
@@ -68,7 +68,7 @@ MIN_REPOSE_DEG = 10.0
 def column_geometry(p: dict) -> dict:
     """The column and base the parameters ask for [m]: width, expected settled height (at COLUMN_NU,
     above the base), the shortest base accepted (width + height/tan(MIN_REPOSE_DEG)) and base_length."""
-    area = p["n"] * mean_disk_area(p["d_min"], p["d_max"])
+    area = p["n"] * disk_area_of(p)
     cw = p["column_width"]
     width = cw if cw > 0 else math.sqrt(area / (COLUMN_NU * -cw))
     height = area / (COLUMN_NU * width)
@@ -107,7 +107,7 @@ def layout(p: dict) -> dict:
     x, r = base_row(p, g["base_length"])
     gaps = x[:-1] + r[:-1] + 0.5 * gap
     gate = float(gaps[np.argmax(gaps >= g["width"])])
-    area = p["n"] * mean_disk_area(p["d_min"], p["d_max"])
+    area = p["n"] * disk_area_of(p)
     return dict(x=x, y=r.copy(), r=r, gate_x=gate, base_end_x=float(x[-1] + r[-1]),
                 base_lowest_centre=float(np.min(r)), base_top=float(np.mean(2 * r)),
                 under_column_top=float(np.max(2 * r[x - r < gate])),
