@@ -23,7 +23,6 @@ from .assembly import (SIZE_DISTRIBUTIONS, STUDY_D_MAX, STUDY_D_MIN, STUDY_HEIGH
                        STUDY_WIDTH, box_size, mean_disk_area)
 from .parameter import Param, ParameterError
 from .scenarios import SCENARIOS
-from .scenarios.packing import METHODS
 
 #: the engines a run may name (rollpack.engines.ENGINES: the names only, no engine imported)
 _ENGINES = ("native", "yade", "standin")
@@ -181,8 +180,6 @@ def validate(given: dict) -> dict:
         if isinstance(v, float) and not v.is_integer():
             raise ParameterError(f"parameter {k} must be an integer, got {v!r}")
         p[k] = int(v)
-    if not isinstance(p["method"], str) or p["method"] not in METHODS:
-        raise ParameterError(f"parameter method={p['method']!r} is not a method; choose one of {', '.join(METHODS)}")
     for q in _PARAMETERS.values():
         if q.check is not None and not q.check(p):
             raise ParameterError(f"parameter {q.name}={p[q.name]!r} {q.rule}")

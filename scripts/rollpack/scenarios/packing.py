@@ -54,8 +54,8 @@ METHODS = {"deposition": (), "isotropic": ("sigma_iso",), "pluviation": ("pluvia
 METHOD_PARAMETERS = (
     Param("method", "deposition", "", "how the disks are prepared before the oedometric loading: deposition (gravity) "
           "| isotropic (no gravity, servos on all four walls to sigma_iso) | pluviation (the placement parked, then "
-          "rained lowest disk first at pluviation_rate)", f"must be one of {', '.join(METHODS)}",
-          lambda p: p["method"] in METHODS),
+          "rained lowest disk first at pluviation_rate)", f"is not a method; choose one of {', '.join(METHODS)}",
+          lambda p: isinstance(p["method"], str) and p["method"] in METHODS),
     Param("sigma_iso", 1.0e4, "N/m", "stress every wall is servoed to before gravity is on", "must be > 0",
           lambda p: p["sigma_iso"] > 0, scope="method=isotropic"),
     Param("pluviation_rate", 150.0, "kg/(m*s)", "mass released per second per metre of box width, the deposition "
