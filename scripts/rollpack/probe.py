@@ -29,7 +29,10 @@ the speed whatever the contact does, so the kinetic energy change is booked 0 an
 drive's against the contact: -sum over the disks of the integral of F.dx + M*dtheta (F, M the
 contact's force and moment on the disk; trapezoids between steps, exact for a linear spring), and
 the elastic energy of the imposed overlap at the first sample is where it starts from. Sliding on
-the Coulomb cap is then what the loop dissipates: mu*F_n*|ds| while it slides.
+the Coulomb cap is then what the loop dissipates: mu*F_n*|ds| while it slides. The engines' relative
+velocity carries YADE's ratcheting factor alpha = (r1 + r2)/(r1 + r2 - overlap) on the centres' motion
+(docs/manual/engines/yade-step.md), so a sticking spring stores alpha times the drive's work: the
+dissipated energy dips by (alpha - 1)*F_t**2/(2*ks) while it loads and gets it back as it unloads.
 
 Probe-only parameters are declared below (PARAMETERS, rollpack.parameter.Param); the law's and the
 engine's (b, mu, kn, ks, areal_density, dt, engine and its options) are the run's, checked by
@@ -449,7 +452,9 @@ def run(p: dict) -> dict:
                   energy_booking=("collision: no drive, work 0, kinetic energy of the disks (velocities at the "
                                   "force's time); slide, roll: the drive keeps the speed, kinetic energy change "
                                   "booked 0, work = -integral of the contact's F.dx + M*dtheta on the disks "
-                                  "(trapezoids between steps)"))
+                                  "(trapezoids between steps); a sticking tangential spring stores the ratcheting factor "
+                                  "(r1 + r2)/(r1 + r2 - overlap) times the drive's work, so dissipated dips by "
+                                  "(factor - 1)*F_t**2/(2*ks) while it loads"))
     write_json(os.path.join(out, "probe.json"), report)
     return report
 
