@@ -6,6 +6,7 @@ The stand-in engine has no contact law (ft = 0, theta_r = 0): the probe refuses 
 import json
 import math
 import os
+import re
 import subprocess
 
 import numpy as np
@@ -134,13 +135,14 @@ def test_the_script_writes_csv_json_and_figure(tmp_path):
     (["motion=slide", "slide=-1e-6"], "slide"), (["motion=roll", "theta=0"], "theta"),
     (["motion=slide", "steps=3"], "steps"), (["r1=0"], "r1"), (["mu=-1"], "mu"), (["b=2"], "b"),
     (["dt=1e-3"], "dt"), (["engine=standin"], "engine"), (["engine=lammps"], "engine"),
-    (["motion=slide", "v0=2"], "v0"), (["partner=wall", "r2=1e-3"], "r2"), (["n=10"], "n"), (["v0=fast"], "v0"),
+    (["motion=slide", "v0=2"], "v0"), (["v0=20"], "v0"), (["v0=fast"], "v0"), (["partner=wall", "r2=1e-3"], "r2"),
+    (["n=10"], "n"),
 ])
 def test_bad_values_are_refused_naming_the_parameter_and_nothing_is_written(tmp_path, capsys, words, name):
     out = tmp_path / "p"
     assert probe.main(words + [f"out={out}"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("probe: error: ") and name in err
+    assert err.startswith("probe: error: ") and re.search(rf"parameter(\(s\))? {name}\b", err), err
     assert not out.exists()
 
 

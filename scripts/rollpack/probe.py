@@ -79,8 +79,9 @@ PARAMETERS = (
     Param("r1", MEAN_RADIUS, "m", "radius of disk 1 (default: the study's mean disk, (d_min + d_max)/4)",
           "must be > 0", _positive("r1")),
     Param("r2", MEAN_RADIUS, "m", "radius of disk 2", "must be > 0", _positive("r2"), scope="partner=disk"),
-    Param("v0", 1.0, "m/s", "approach speed of the collision (|v_rel,n| before it)", "must be > 0",
-          _positive("v0"), scope="motion=collision"),
+    Param("v0", 1.0, "m/s", "approach speed of the collision (|v_rel,n| before it)", "must be > 0 and keep the "
+          "largest overlap v0*sqrt(m_eff/kn) below a tenth of the smallest radius", _positive("v0"),
+          scope="motion=collision"),
     Param("overlap", 1.0e-6, "m", "the fixed overlap of a slide or a roll", "must be > 0 and below the smallest "
           "radius", lambda p: _positive("overlap")(p) and _below_radius(p), scope="motion=slide, roll"),
     Param("slide", 5.0e-6, "m", "tangential displacement of the slide (there, then back)", "must be > 0",
@@ -93,9 +94,10 @@ PARAMETERS = (
           "must be a folder name", lambda p: isinstance(p["out"], str) and bool(p["out"]), scope="operational"),
 )
 _DECLARED = {q.name: q for q in PARAMETERS}
-#: who reads a parameter only some motions or partners read: name -> (key, values)
-_READERS = {"r2": ("partner", ("disk",)), "v0": ("motion", ("collision",)), "overlap": ("motion", ("slide", "roll")),
-            "slide": ("motion", ("slide",)), "theta": ("motion", ("roll",)), "steps": ("motion", ("slide", "roll"))}
+#: who reads a parameter only some motions or partners read, from its scope ("motion=slide, roll"):
+#: name -> (key, values)
+_READERS = {q.name: (key, tuple(v.strip() for v in values.split(",")))
+            for q in PARAMETERS if "=" in q.scope for key, values in [q.scope.split("=", 1)]}
 #: the CSV's columns, SI units in their names
 COLUMNS = ["time_s", "overlap_m", "slide_m", "theta_rad", "fn_N", "ft_N", "mr_Nm", "theta_r_rad",
            "elastic_energy_J", "dissipated_energy_J"]
@@ -138,6 +140,16 @@ def validate(given: dict) -> dict:
                              "target packing, ft = 0, theta_r = 0): there is nothing to probe; use engine=native "
                              "or engine=yade")
     p.update({k: checked[k] for k in RUN_PARAMS})
+    if p["motion"] == "collision":
+        from .model import disk_mass
+        masses = [disk_mass(r, p["areal_density"]) for r in radii]
+        m_eff = masses[0] if len(masses) == 1 else masses[0] * masses[1] / (masses[0] + masses[1])
+        deepest, bound = p["v0"] * math.sqrt(m_eff / p["kn"]), 0.1 * min(radii)
+        if deepest >= bound:
+            # far beyond the small overlaps the linear law is meant for: the disks would nearly pass through
+            raise ParameterError(f"parameter v0={p['v0']!r} makes the largest overlap v0*sqrt(m_eff/kn) = "
+                                 f"{deepest:.3g} m, above a tenth of the smallest radius ({bound:.3g} m); use "
+                                 f"v0 < {p['v0'] * bound / deepest:.3g}")
     return p
 
 
