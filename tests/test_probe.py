@@ -152,3 +152,26 @@ def test_the_script_exits_2_on_bad_input(tmp_path):
                         f"out={out}"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "probe: error: parameter overlap" in r.stderr
     assert not out.exists()
+
+
+def _yade_or_skip():
+    from rollpack.engines import EngineUnavailable, check_available
+    try:
+        check_available("yade")
+    except EngineUnavailable as e:
+        pytest.skip(str(e))
+
+
+def test_yade_shows_the_same_contact():
+    """The reference engine through the same probe: the same collision, slope, cap and rolling stiffness."""
+    _yade_or_skip()
+    p, df, m = measure(motion="collision", v0=1.0, dt=1e-7, engine="yade")
+    assert m["restitution_measured"] == pytest.approx(1.0, abs=1e-3)
+    assert abs(m["contact_duration_s"] - m["contact_duration_expected_s"]) < 3e-7
+    p, df, m = measure(motion="slide", steps=200, engine="yade")
+    assert m["tangential_stiffness_loading_N_per_m"] == pytest.approx(m["tangential_stiffness_expected_N_per_m"],
+                                                                      rel=1e-6)
+    assert m["largest_abs_ft_N"] == pytest.approx(m["coulomb_cap_N"], rel=1e-9)
+    p, df, m = measure(motion="roll", b=0.1, steps=50, engine="yade")
+    assert m["rolling_stiffness_measured_Nm_per_rad"] == pytest.approx(KN * (0.1 * 2 * R) ** 2, rel=1e-9)
+    assert abs(m["dissipated_energy_J"]) < 1e-12 * df["elastic_energy_J"].max()
