@@ -425,11 +425,12 @@ def figure(df, p) -> bytes:
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
     ax[0].plot(df[x], df[y], ".-", ms=2, lw=0.8)
     ax[0].set(xlabel=xl, ylabel=yl, title=f"{motion}, partner={p['partner']}: loading loop")
-    ax[1].plot(df["time_s"], df[y], lw=0.8, label=yl)
-    if motion == "roll":
-        ax[1].plot(df["time_s"], df["ft_N"], lw=0.8, label="F_t [N]")
-    ax[1].set(xlabel="time [s]", title="against time")
-    ax[1].legend(fontsize=8)
+    ax[1].plot(df["time_s"], df[y], lw=0.8)
+    ax[1].set(xlabel="time [s]", ylabel=yl, title="against time")
+    if motion == "roll":  # the tangential spring the turn drags along, on its own scale
+        twin = ax[1].twinx()
+        twin.plot(df["time_s"], df["ft_N"], lw=0.8, color="C1")
+        twin.set_ylabel("F_t [N]", color="C1")
     ax[2].plot(df["time_s"], df["elastic_energy_J"], lw=0.8, label="elastic")
     ax[2].plot(df["time_s"], df["dissipated_energy_J"], lw=0.8, label="dissipated")
     ax[2].set(xlabel="time [s]", ylabel="energy [J]", title="energies")
