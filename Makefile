@@ -7,7 +7,7 @@
 PY      := /usr/bin/python3
 DEBS    := python3-numpy python3-scipy python3-pandas python3-matplotlib g++ python3-dev pybind11-dev
 YADE_DEBS := yade python3-yade
-TEST_DEBS := python3-pytest python3-pytest-xdist python3-vtk9 python3-sphinx python3-myst-parser
+TEST_DEBS := python3-pytest python3-pytest-xdist python3-vtk9 python3-sphinx python3-myst-parser lammps
 # the manual (make docs): Sphinx with Markdown pages; numpy, because its parameter reference imports the package
 DOCS_DEBS := python3-sphinx python3-myst-parser python3-numpy
 # the small default packing of `make run`

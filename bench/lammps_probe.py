@@ -233,8 +233,8 @@ def _rel(a, b, scale):
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b)))) / scale if scale > 0 else 0.0
 
 
-def compare(p: dict, keep: str | None = None) -> dict:
-    """The probe (p['engine']) against LAMMPS, row for row at the same time: the largest difference per
+def compare(p: dict, keep: str | None = None):
+    """(comparison, the probe's frame, LAMMPS's frame): the probe (p['engine']) against LAMMPS, row for row at the same time: the largest difference per
     quantity, absolute and relative to the quantity's largest magnitude, and the motion's named
     differences measured."""
     pr, measures = run_probe(p)
@@ -278,12 +278,13 @@ def compare(p: dict, keep: str | None = None) -> dict:
                                  on_cap_rel=float(np.max(np.abs(np.abs(a[~stick & (np.abs(a) > 0.999 * cap)])
                                                                 - cap)) / cap) if np.any(np.abs(a) > 0.999 * cap)
                                  else None)
-    return out
+    return out, pr, lm
 
 
 def report(c: dict) -> str:
     lines = [f"# LAMMPS against the probe: motion={c['motion']}, partner={c['partner']}", "",
-             f"{c['rows']} rows compared at the same time (SI units).", "",
+             f"{c['rows']} samples of the probe, each against the LAMMPS step named (SI units; the relative "
+             "difference is to the quantity's largest magnitude).", "",
              "| quantity | largest abs(probe - LAMMPS) | largest magnitude | relative | LAMMPS step of sample j |",
              "|---|---|---|---|---|"]
     for k, d in c["differences"].items():
@@ -311,10 +312,8 @@ def main(argv=None) -> int:
     given = parse_words(a.words)
     given.update(motion=a.motion, partner=a.partner)
     p = probe.validate(given)
-    c = compare(p, keep=a.out)
-    pr, _ = run_probe(p)
+    c, pr, lm = compare(p, keep=a.out)
     write_csv(os.path.join(a.out, "probe.csv"), pr[probe.COLUMNS])
-    lm, _ = run_lammps(p)
     write_csv(os.path.join(a.out, "lammps.csv"), lm)
     atomic_write_text(os.path.join(a.out, "lammps_vs_probe.md"), report(c))
     print(report(c).split("## LAMMPS input")[0])
