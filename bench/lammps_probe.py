@@ -254,6 +254,8 @@ def compare(p: dict, keep: str | None = None):
     for key in QUANTITIES:
         a, b = rows_p[key].to_numpy(), lm[key].to_numpy()[lag[key]:lag[key] + n]
         scale = float(max(np.max(np.abs(a)), np.max(np.abs(b))))
+        if key in ("mr_Nm", "theta_r_rad") and scale < 1e-14 * p["kn"] * p["r1"] ** 2:
+            scale = 0.0  # no moment in either: what is there is the rounding of the lever's torque
         diffs[key] = dict(largest_abs=float(np.max(np.abs(a - b))), scale=scale, largest_rel=_rel(a, b, scale),
                           lammps_step_of_sample=f"j + {lag[key]}")
     rows_l = lm.iloc[1:n + 1] if p["motion"] != "collision" else lm.iloc[:n]
@@ -275,9 +277,10 @@ def compare(p: dict, keep: str | None = None):
         alpha = (p["r1"] + p["r2"]) / (p["r1"] + p["r2"] - p["overlap"])
         out["ratcheting"] = dict(alpha=alpha, ratio_min=float(ratio.min()), ratio_max=float(ratio.max()),
                                  largest_dev_from_alpha=float(np.max(np.abs(ratio / alpha - 1))),
-                                 on_cap_rel=float(np.max(np.abs(np.abs(a[~stick & (np.abs(a) > 0.999 * cap)])
-                                                                - cap)) / cap) if np.any(np.abs(a) > 0.999 * cap)
-                                 else None)
+                                 # where the probe's unloading reaches -cap, LAMMPS's is short of it by this
+                                 largest_ft_difference_expected_N=2 * cap * (alpha - 1) / alpha,
+                                 largest_abs_ft_probe_over_cap=float(np.max(np.abs(a))) / cap,
+                                 largest_abs_ft_lammps_over_cap=float(np.max(np.abs(b))) / cap)
     return out, pr, lm
 
 
