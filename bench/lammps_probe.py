@@ -24,7 +24,10 @@ What differs, by design of either code, and is measured rather than hidden:
 * the tangential spring's rotation with the normal: first order in YADE (and rollpack), a rotation
   that keeps the magnitude in LAMMPS;
 * the step a slide's force is given at: LAMMPS evaluates at the positions the step ends at, the probe
-  at the step's start, with the same spring increment: the normal differs by one step's turn.
+  at the step's start, with the same spring increment: the probe's sample j is LAMMPS's step j + 1;
+* the rolling displacement: rollpack's theta_r is the relative rotation of the orientations at the
+  step's start, LAMMPS's rolling spring is incremental and holds the step's turn already: the same
+  moment, one step apart (sample j is LAMMPS's step j).
 """
 from __future__ import annotations
 
@@ -113,11 +116,10 @@ def lammps_input(p: dict) -> str:
     for i, v in enumerate(vel, start=1):
         lines.append(f"set atom {i} vx {_fmt(v)}")
     if motion == "collision":
-        half_period = math.pi * math.sqrt((disk_mass(r1, rho) / (2 if disk and r1 == r2 else 1)) / p["kn"])
-        if disk and r1 != r2:
-            m1, m2 = disk_mass(r1, rho), disk_mass(r2, rho)
-            half_period = math.pi * math.sqrt(m1 * m2 / (m1 + m2) / p["kn"])
-        steps = 4 * probe.APPROACH_STEPS + int(math.ceil(half_period / dt))
+        masses = [disk_mass(r, rho) for r in radii]
+        m_eff = masses[0] * masses[1] / sum(masses) if disk else masses[0]
+        # the approach, the contact, and as many steps again after it as the probe samples
+        steps = 4 * probe.APPROACH_STEPS + int(math.ceil(math.pi * math.sqrt(m_eff / p["kn"]) / dt))
         lines += ["fix nve all nve/sphere disc", f"run {steps}"]
         return "\n".join(lines) + "\n"
     n = p["steps"]
@@ -234,9 +236,10 @@ def _rel(a, b, scale):
 
 
 def compare(p: dict, keep: str | None = None):
-    """(comparison, the probe's frame, LAMMPS's frame): the probe (p['engine']) against LAMMPS, row for row at the same time: the largest difference per
-    quantity, absolute and relative to the quantity's largest magnitude, and the motion's named
-    differences measured."""
+    """(comparison, the probe's frame, LAMMPS's frame): the probe (p['engine']) against LAMMPS, each
+    sample against the LAMMPS step that holds the same state: the largest difference per quantity,
+    absolute and relative to the quantity's largest magnitude, and the motion's named differences
+    measured."""
     pr, measures = run_probe(p)
     lm, text = run_lammps(p, keep)
     # Which LAMMPS step a probe sample j is: in a collision both start from the same state at time 0 and
@@ -258,7 +261,6 @@ def compare(p: dict, keep: str | None = None):
             scale = 0.0  # no moment in either: what is there is the rounding of the lever's torque
         diffs[key] = dict(largest_abs=float(np.max(np.abs(a - b))), scale=scale, largest_rel=_rel(a, b, scale),
                           lammps_step_of_sample=f"j + {lag[key]}")
-    rows_l = lm.iloc[1:n + 1] if p["motion"] != "collision" else lm.iloc[:n]
     out = dict(motion=p["motion"], partner=p["partner"], rows=n, differences=diffs, probe_measures=measures,
                lammps_input=text)
     if p["motion"] == "collision":
@@ -270,7 +272,7 @@ def compare(p: dict, keep: str | None = None):
     if p["motion"] == "slide" and p["partner"] == "disk":
         # while both stick, F_t grows by ks*alpha (rollpack) and ks (LAMMPS) per displacement of the centres
         cap = p["mu"] * p["kn"] * p["overlap"]
-        a, b = rows_p["ft_N"].to_numpy(), rows_l["ft_N"].to_numpy()
+        a, b = rows_p["ft_N"].to_numpy(), lm["ft_N"].to_numpy()[lag["ft_N"]:lag["ft_N"] + n]
         stick = (np.abs(a) < 0.9 * cap) & (np.abs(b) < 0.9 * cap) & (np.abs(b) > 1e-3 * cap)
         stick[p["steps"] + 1:] = False  # the loading branch
         ratio = a[stick] / b[stick]
