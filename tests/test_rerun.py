@@ -190,3 +190,17 @@ def test_the_tilted_layer_bound_is_the_fewest_disks_whose_surface_windows_hold_t
     bound = avalanche.smallest_layer(p)
     assert columns(bound) >= avalanche.WINDOW_COLUMNS > columns(bound - 1)
     assert not math.isclose(columns(bound - 1), avalanche.WINDOW_COLUMNS)
+
+
+def test_only_the_asked_engine_s_own_parameters_and_what_old_native_runs_ran_with_decide():
+    """native_rotation means nothing to a YADE run; an old native summary without it turned disks by
+    quaternions (the only rotation before the angle variant)."""
+    yade = params.validate(dict(engine="yade"))
+    assert params.differing(dict(yade, native_rotation="quaternion"), yade) == []
+    native = params.validate(dict(engine="native"))
+    assert params.differing(dict(native, native_rotation="quaternion"), native) == [
+        ("native_rotation", "quaternion", "angle")]
+    old = {k: v for k, v in native.items() if k != "native_rotation"}
+    old.update(finished=True)
+    assert differences(old, native) == [("native_rotation", "quaternion", "angle")]
+    assert differences(old, dict(native, native_rotation="quaternion")) == []

@@ -91,7 +91,8 @@ def test_every_row_of_a_study_table_is_published_under_its_row_name(target):
     for table, _, published in sweeps:
         t = sw.read_table(os.path.join(runs.ROOT, table))
         names = [sw.row_name(row, "native") for row in t.rows]
-        missing = [n for n in names if not sw.finished(os.path.join(runs.ROOT, published, n))]
+        missing = [sw.row_name(row, "native") for row in t.rows
+                   if not sw.row_done(os.path.join(runs.ROOT, published, sw.row_name(row, "native")), row, "native")]
         assert not missing, f"{table}: rows not published in {published}: {missing[:3]} ({len(missing)})"
         stray = published_runs(os.path.join(runs.ROOT, published)) - set(names)
         assert not stray, f"{published}: runs that are no row of {table}: {sorted(stray)[:3]}"
@@ -104,7 +105,7 @@ def test_a_folder_named_otherwise_is_not_found_published(tmp_path):
     row = sw.read_table(str(table)).rows[0]
     (tmp_path / "pub" / "engine=native_b=0.0_mu=0.36_seed=1").mkdir(parents=True)
     (tmp_path / "pub" / "engine=native_b=0.0_mu=0.36_seed=1" / "summary.json").write_text('{"finished": true}')
-    assert not sw.finished(str(tmp_path / "pub" / sw.row_name(row, "native")))
+    assert not sw.row_done(str(tmp_path / "pub" / sw.row_name(row, "native")), row, "native")
     assert published_runs(str(tmp_path / "pub")) == {"engine=native_b=0.0_mu=0.36_seed=1"}
 
 

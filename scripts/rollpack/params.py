@@ -21,12 +21,9 @@ from dataclasses import replace
 from . import table as tables
 from .assembly import (SIZE_DISTRIBUTIONS, STUDY_D_MAX, STUDY_D_MIN, STUDY_HEIGHT, STUDY_N,  # noqa: F401
                        STUDY_WIDTH, box_size, mean_disk_area)
+from .engines import ENGINES  # the names only: no engine is imported
 from .parameter import Param, ParameterError
 from .scenarios import SCENARIOS
-
-#: the engines a run may name (rollpack.engines.ENGINES: the names only, no engine imported)
-_ENGINES = ("native", "yade", "standin")
-
 
 def _positive(name):
     return lambda p: p[name] > 0
@@ -83,7 +80,7 @@ COMMON = (
           "damping the whole force after each preparing phase) | none (the paper as written: damping spares gravity "
           "to the end)", "must be whole_force or none", lambda p: p["equilibrium"] in ("whole_force", "none")),
     Param("engine", "native", "", "native (rollpack's C++ engine) | yade (Debian's YADE) | standin (tests only)",
-          "is not an engine", lambda p: p["engine"] in _ENGINES),
+          "is not an engine", lambda p: p["engine"] in ENGINES),
     Param("threads", 1, "-", "OpenMP threads (a fixed count always gives the same result)", "must be >= 1",
           lambda p: p["threads"] >= 1, scope="operational; engine=native"),
     Param("neighbour_skin", -0.5, "m", "Verlet skin (negative: fraction of the smallest radius)", "must be nonzero",
@@ -171,7 +168,7 @@ def validate(given: dict) -> dict:
         v = p[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ParameterError(f"parameter {k} must be a finite number, got {v!r}")
-    for name, known in (("scenario", sorted(SCENARIOS)), ("engine", _ENGINES)):
+    for name, known in (("scenario", sorted(SCENARIOS)), ("engine", ENGINES)):
         q = _PARAMETERS[name]
         if not q.check(p):
             raise ParameterError(f"parameter {name}={p[name]!r} {q.rule}; choose one of {', '.join(known)}")
@@ -212,11 +209,22 @@ def validate(given: dict) -> dict:
 def differing(recorded: dict, asked: dict) -> list[tuple[str, object, object]]:
     """The parameters on which a run recorded with `recorded` and one asked for with `asked` differ,
     as (name, recorded value, asked value) in name order. Operational parameters (OPERATIONAL) may
-    differ; a parameter missing from `recorded` was added after that run, which ran it as its
-    default does."""
+    differ, and so may those only another engine than the asked one reads (a YADE run has no
+    native_rotation); a parameter missing from `recorded` was added after that run, which ran it as
+    its default does."""
+    engine = asked.get("engine", DEFAULTS["engine"])
     return [(k, recorded.get(k, DEFAULTS.get(k)), asked.get(k, DEFAULTS.get(k)))
             for k in sorted(set(recorded) | set(asked))
-            if k not in OPERATIONAL and recorded.get(k, DEFAULTS.get(k)) != asked.get(k, DEFAULTS.get(k))]
+            if k not in OPERATIONAL and not _other_engines(k, engine)
+            and recorded.get(k, DEFAULTS.get(k)) != asked.get(k, DEFAULTS.get(k))]
+
+
+def _other_engines(name: str, engine: str) -> bool:
+    """Whether parameter `name` is read only by engines other than `engine` (its scope says which)."""
+    q = _PARAMETERS.get(name)
+    readers = [part.strip()[len("engine="):] for part in q.scope.split(";")
+               if part.strip().startswith("engine=")] if q else []
+    return bool(readers) and engine not in readers
 
 
 def describe_differences(diff: list[tuple[str, object, object]]) -> str:

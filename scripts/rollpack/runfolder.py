@@ -33,13 +33,22 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 MEASURED_IN_OLD_SUMMARIES = ("sigma_v",)
 
 
+#: what a native run whose summary.json is from before a parameter was recorded ran with, where that
+#: is not the parameter's default today: the native engine turned disks by quaternions before the
+#: angle variant existed (and became the default). postproc.recorded holds the same fact for
+#: post-processing, which reads no rollpack module of the simulation.
+RAN_BEFORE_RECORDED = {"native": {"native_rotation": "quaternion"}}
+
+
 def recorded_parameters(summary: dict) -> dict:
     """The parameters the run of `summary` (its summary.json) was made with: its ``parameters``
     key; an older summary has them only at its top level, beside its measures, where the names of
-    MEASURED_IN_OLD_SUMMARIES hold measures, so those count as unknown there (not compared)."""
+    MEASURED_IN_OLD_SUMMARIES hold measures, so those count as unknown there (not compared), and a
+    parameter it lacks ran as RAN_BEFORE_RECORDED says for its engine, or else as its default."""
     if isinstance(summary.get("parameters"), dict):
         return dict(summary["parameters"])
-    return {k: v for k, v in summary.items() if k in DEFAULTS and k not in MEASURED_IN_OLD_SUMMARIES}
+    old = {k: v for k, v in summary.items() if k in DEFAULTS and k not in MEASURED_IN_OLD_SUMMARIES}
+    return {**RAN_BEFORE_RECORDED.get(old.get("engine"), {}), **old}
 
 
 def differences(summary: dict | None, asked: dict) -> list | None:

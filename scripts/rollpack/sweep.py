@@ -125,14 +125,6 @@ def row_name(row: tables.Row, engine: str = None) -> str:
     return _row_name(row_values(row, engine))
 
 
-def finished(folder: str, asked: dict | None = None) -> bool:
-    """Whether `folder` holds a finished run, and (given `asked`, the parameters of the row that
-    runs there) one of these very parameters: a finished folder made with others is not this row's
-    result, so its row is run, and refuses (rollpack.runfolder), and is reported failed."""
-    diff = differences(read_summary(folder), asked or {})
-    return diff is not None and (asked is None or not diff)
-
-
 def row_parameters(row: tables.Row, engine: str = None) -> dict | None:
     """The parameters the row runs with (validated; out is operational, so left out), or None
     when they are not valid: then it is run, and its run says what is wrong."""
@@ -143,9 +135,11 @@ def row_parameters(row: tables.Row, engine: str = None) -> dict | None:
 
 
 def row_done(folder: str, row: tables.Row, engine: str = None) -> bool:
-    """The row has its finished run, made with its parameters, in `folder`."""
+    """The row has its finished run, made with its parameters, in `folder`: a finished folder made with
+    others is not this row's result, so its row is run, and refuses (rollpack.runfolder), and is
+    reported failed."""
     asked = row_parameters(row, engine)
-    return asked is not None and finished(folder, asked)
+    return asked is not None and differences(read_summary(folder), asked) == []
 
 
 def pending_table(t: tables.Table, sweep: str, engine: str = None, published: str = None) -> tuple:
